@@ -9,3 +9,7 @@ effectors:
   FR_FOOT: {frame: FR_FOOT, kind: point}
   HL_FOOT: {frame: HL_FOOT, kind: point}
   HR_FOOT: {frame: HR_FOOT, kind: point}
+reach:
+  max_contact_separation: 0.75
+  max_step_length: 0.35
+  max_phases: 500

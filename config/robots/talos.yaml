@@ -23,3 +23,8 @@ effectors:
   right_gripper:
     frame: gripper_right_joint
     kind: point
+# Coarse reachability limits used to reject plans (see contacts.ReachLimits).
+reach:
+  max_contact_separation: 1.8   # [m] between two simultaneous contacts
+  max_step_length: 1.2          # [m] one effector between two placements
+  max_phases: 500

@@ -1,0 +1,44 @@
+# Two commands do everything from a clean clone: `make demo` and `make test`.
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+MSGS_STAMP := ros2_ws/install/.built-stamp
+# DDS stays on the loopback (notes/ros2-from-pypi.md); every rclpy process inherits this.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export PYTHONUNBUFFERED := 1
+# Run a command inside the venv with the interface package sourced.
+RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
+SCENARIO ?= flat_walk
+QUICK ?=
+
+.PHONY: setup demo test bench paper clean
+
+setup: $(MSGS_STAMP)
+
+$(STAMP): requirements.txt constraints.txt pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+$(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
+	source $(VENV)/bin/activate && cd ros2_ws && \
+	  export CMAKE_PREFIX_PATH=$$VIRTUAL_ENV AMENT_PREFIX_PATH=$$VIRTUAL_ENV && \
+	  colcon build --event-handlers console_cohesion- > ../$(VENV)/colcon.log 2>&1 || \
+	  { tail -40 ../$(VENV)/colcon.log; exit 1; }
+	touch $@
+
+demo: setup
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO)
+
+test: setup
+	$(RUN) python -m pytest -q -p no:cacheprovider tests
+
+bench: setup
+	$(RUN) for b in tests/benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+
+clean:
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log
