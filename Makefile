@@ -20,6 +20,7 @@ setup: $(MSGS_STAMP)
 $(STAMP): requirements.txt constraints.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet "setuptools==79.0.1" "wheel==0.45.1"
 	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
@@ -27,7 +28,7 @@ $(STAMP): requirements.txt constraints.txt pyproject.toml
 $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	source $(VENV)/bin/activate && cd ros2_ws && \
 	  export CMAKE_PREFIX_PATH=$$VIRTUAL_ENV AMENT_PREFIX_PATH=$$VIRTUAL_ENV && \
-	  colcon build --event-handlers console_cohesion- > ../$(VENV)/colcon.log 2>&1 || \
+	  colcon build > ../$(VENV)/colcon.log 2>&1 || \
 	  { tail -40 ../$(VENV)/colcon.log; exit 1; }
 	touch $@
 

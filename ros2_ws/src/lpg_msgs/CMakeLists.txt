@@ -1,0 +1,35 @@
+cmake_minimum_required(VERSION 3.16)
+project(lpg_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+
+# The PyPI wheels export the include dir of the machine that built them;
+# point it at this interpreter's (notes/ros2-from-pypi.md).
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
+foreach(dep geometry_msgs std_msgs builtin_interfaces)
+  if(TARGET ${dep}::${dep}__rosidl_generator_py)
+    set_target_properties(${dep}::${dep}__rosidl_generator_py
+      PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${Python3_INCLUDE_DIRS}")
+  endif()
+endforeach()
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ContactPatch.msg"
+  "msg/ContactPhase.msg"
+  "msg/Footstep.msg"
+  "msg/ContactPlan.msg"
+  "msg/ContactSequence.msg"
+  "msg/ContactPointForce.msg"
+  "msg/ContactForce.msg"
+  "msg/CentroidalState.msg"
+  "msg/CentroidalTrajectory.msg"
+  "msg/SolverStatus.msg"
+  DEPENDENCIES std_msgs geometry_msgs builtin_interfaces
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
