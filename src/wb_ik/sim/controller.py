@@ -1,0 +1,299 @@
+"""Whole-body tracking controller: IK references + planned contact forces ->
+joint torques, by a weighted inverse-dynamics QP (Pinocchio + ProxSuite).
+
+Decision variables: generalised acceleration dv (nv) and one 3D force per
+contact point of the effectors in contact. Constraints: the floating-base rows
+of the equations of motion, zero acceleration of every contact frame (with a
+velocity damping term), a linearised friction cone and a minimal normal force
+at every contact point, and the URDF torque limits. Cost: joint-posture
+tracking (PD around the reference acceleration), the planned forces and, in
+closed loop, the centroidal momentum rate that drives the *measured* CoM and
+angular momentum back to the reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import proxsuite
+
+from centroidal_lpg.robot import RobotModel
+from centroidal_lpg.trajectory import GRAVITY, CentroidalState
+
+
+@dataclass(frozen=True)
+class WholeBodyReference:
+    """What the controller tracks at one instant.
+
+    Attributes:
+        time: Sequence time [s].
+        q: Reference configuration (Pinocchio, free flyer), shape (nq,).
+        v: Reference velocity, shape (nv,).
+        a: Reference acceleration, shape (nv,).
+        contacts: Effectors in contact (planned).
+        contact_forces: Planned point forces per effector in contact, world
+            frame [N], shape (P, 3).
+        centroidal: Planned centroidal state (c, dc, ddc, L, dL) at ``time``.
+    """
+
+    time: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    contacts: tuple[str, ...]
+    contact_forces: dict[str, np.ndarray]
+    centroidal: CentroidalState
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Gains and weights of the tracking QP.
+
+    Attributes:
+        joint_stiffness: Posture PD stiffness [1/s^2].
+        joint_damping: Posture PD damping [1/s].
+        posture_weight: Weight of the joint-acceleration task [-].
+        base_weight: Weight of the floating-base part of the posture task [-]
+            (0: the base is moved only through the contact forces).
+        momentum_weight: Weight of the centroidal task [-]; 0 = open loop on
+            the centroidal state.
+        com_stiffness: CoM feedback stiffness [1/s^2].
+        com_damping: CoM feedback damping [1/s].
+        angular_momentum_gain: Angular momentum feedback gain [1/s].
+        force_weight: Weight of ||f - f_planned||^2 [1/N^2 scaled].
+        contact_damping: Contact-frame velocity damping in the acceleration
+            constraint [1/s].
+        friction_coefficient: Friction used in the controller's cone [-]
+            (below the simulator's so that the planned forces do not slip).
+        min_normal_force: Smallest normal force per contact point [N].
+    """
+
+    joint_stiffness: float = 400.0
+    joint_damping: float = 40.0
+    posture_weight: float = 1.0
+    base_weight: float = 0.0
+    momentum_weight: float = 0.0
+    com_stiffness: float = 60.0
+    com_damping: float = 16.0
+    angular_momentum_gain: float = 10.0
+    force_weight: float = 1e-4
+    contact_damping: float = 20.0
+    friction_coefficient: float = 0.5
+    min_normal_force: float = 1.0
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one controller call.
+
+    Attributes:
+        torque: Joint torques in Pinocchio joint order [N m], shape (nj,),
+            already clipped to the effort limits.
+        acceleration: QP generalised acceleration, shape (nv,).
+        contact_forces: QP point forces per effector in contact, world [N].
+        qp_status: ProxSuite status name.
+        qp_iterations: ProxSuite iterations.
+        saturated: True when a torque hit its limit.
+    """
+
+    torque: np.ndarray
+    acceleration: np.ndarray
+    contact_forces: dict[str, np.ndarray]
+    qp_status: str
+    qp_iterations: int
+    saturated: bool = False
+
+
+class TrackingController:
+    """Inverse-dynamics QP tracking a whole-body reference.
+
+    Args:
+        robot: Robot whose Pinocchio model is copied (armature and damping of
+            the simulated joints are added to the copy).
+        effort_limit: Torque limits in Pinocchio joint order [N m], shape (nj,).
+        joint_damping: Viscous joint damping the plant applies [N m s/rad],
+            compensated in the torques.
+        armature: Rotor inertia of every joint [kg m^2], as in the plant.
+        settings: Gains and weights.
+    """
+
+    def __init__(self, robot: RobotModel, effort_limit: np.ndarray, joint_damping: np.ndarray,
+                 armature: float, settings: ControllerSettings = ControllerSettings()) -> None:
+        self.robot = robot
+        self.model = pin.Model(robot.model)
+        self.model.armature[6:] = armature
+        self.data = self.model.createData()
+        self.effort_limit = np.asarray(effort_limit, dtype=float)
+        self.joint_damping = np.asarray(joint_damping, dtype=float)
+        self.settings = settings
+        self._solvers: dict[tuple[str, ...], proxsuite.proxqp.dense.QP] = {}
+
+    def _solve(self, contacts: tuple[str, ...], *problem: np.ndarray) -> proxsuite.proxqp.dense.QP:
+        # One solver per contact set: its dimensions depend on the contacts.
+        solver = self._solvers.get(contacts)
+        if solver is None:
+            hessian, _, a_eq, _, c_in, _, _ = problem
+            solver = proxsuite.proxqp.dense.QP(hessian.shape[0], a_eq.shape[0], c_in.shape[0])
+            solver.settings.eps_abs = 1e-6
+            solver.settings.max_iter = 200
+            solver.settings.verbose = False
+            solver.init(*problem)
+            self._solvers[contacts] = solver
+        else:
+            solver.update(*problem)
+        solver.solve()
+        return solver
+
+    def compute(self, q: np.ndarray, v: np.ndarray, reference: WholeBodyReference) -> ControlOutput:
+        """Torques for the measured state (q, v) to track ``reference``.
+
+        Args:
+            q: Measured configuration, shape (nq,).
+            v: Measured velocity, shape (nv,).
+            reference: Reference at the current time.
+        """
+        s = self.settings
+        model, data = self.model, self.data
+        nv = model.nv
+        pin.computeAllTerms(model, data, q, v)
+        mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T
+        nonlinear = data.nle.copy()
+        # Drift accelerations (dv = 0) of frames and momentum.
+        pin.forwardKinematics(model, data, q, v, np.zeros(nv))
+        pin.updateFramePlacements(model, data)
+        dh_drift = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, np.zeros(nv))
+        dh_drift = np.concatenate([dh_drift.linear, dh_drift.angular])
+        momentum_matrix = pin.computeCentroidalMap(model, data, q).copy()
+        hg = momentum_matrix @ v
+        com = data.com[0].copy()
+
+        contacts = tuple(c for c in reference.contacts if c in self.robot.frame_ids)
+        points_per_contact = [len(self.robot.config.effectors[c].points_in_contact_frame) for c in contacts]
+        n_f = 3 * sum(points_per_contact)
+        n_var = nv + n_f
+        jacobian_points = np.zeros((n_f, nv))
+        constraint_rows, constraint_rhs = [], []
+        cone_rows = []
+        row = 0
+        for contact, n_points in zip(contacts, points_per_contact):
+            frame_id = self.robot.frame_ids[contact]
+            jacobian_local = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL)
+            drift_local = pin.getFrameAcceleration(model, data, frame_id, pin.LOCAL).vector
+            velocity_local = jacobian_local @ v
+            if n_points > 1:
+                constraint_rows.append(jacobian_local)
+                constraint_rhs.append(-drift_local - s.contact_damping * velocity_local)
+            else:
+                constraint_rows.append(jacobian_local[:3])
+                constraint_rhs.append(-drift_local[:3] - s.contact_damping * velocity_local[:3])
+            placement = data.oMf[frame_id]
+            rotation_contact_to_world = placement.rotation
+            jacobian_world = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+            for point in self.robot.config.effectors[contact].points_in_contact_frame:
+                offset_world = rotation_contact_to_world @ point
+                jacobian_points[row:row + 3] = jacobian_world[:3] - pin.skew(offset_world) @ jacobian_world[3:]
+                cone_rows.append((row, rotation_contact_to_world))
+                row += 3
+
+        # Equalities: floating-base dynamics, contact accelerations.
+        n_contact_rows = sum(r.shape[0] for r in constraint_rows)
+        a_eq = np.zeros((6 + n_contact_rows, n_var))
+        b_eq = np.zeros(6 + n_contact_rows)
+        a_eq[:6, :nv] = mass_matrix[:6]
+        a_eq[:6, nv:] = -jacobian_points[:, :6].T
+        b_eq[:6] = -nonlinear[:6]
+        offset = 6
+        for rows, rhs in zip(constraint_rows, constraint_rhs):
+            a_eq[offset:offset + rows.shape[0], :nv] = rows
+            b_eq[offset:offset + rows.shape[0]] = rhs
+            offset += rows.shape[0]
+
+        # Inequalities: torque limits, then friction pyramid + min normal force.
+        nj = nv - 6
+        n_cone = 5 * len(cone_rows)
+        c_in = np.zeros((nj + n_cone, n_var))
+        lower = np.zeros(nj + n_cone)
+        upper = np.zeros(nj + n_cone)
+        damping_torque = self.joint_damping * v[6:]
+        c_in[:nj, :nv] = mass_matrix[6:]
+        c_in[:nj, nv:] = -jacobian_points[:, 6:].T
+        lower[:nj] = -self.effort_limit - nonlinear[6:] - damping_torque
+        upper[:nj] = self.effort_limit - nonlinear[6:] - damping_torque
+        mu = s.friction_coefficient / np.sqrt(2.0)  # inner pyramid of the cone
+        for k, (force_row, rotation) in enumerate(cone_rows):
+            tx, ty, normal = rotation[:, 0], rotation[:, 1], rotation[:, 2]
+            block = np.stack([tx - mu * normal, -tx - mu * normal, ty - mu * normal, -ty - mu * normal, normal])
+            r0 = nj + 5 * k
+            c_in[r0:r0 + 5, nv + force_row:nv + force_row + 3] = block
+            lower[r0:r0 + 4] = -1e20
+            upper[r0:r0 + 4] = 0.0
+            lower[r0 + 4] = s.min_normal_force
+            upper[r0 + 4] = 1e20
+
+        # Cost.
+        hessian = np.zeros((n_var, n_var))
+        gradient = np.zeros(n_var)
+        error = pin.difference(model, q, reference.q)
+        dv_desired = reference.a + s.joint_stiffness * error + s.joint_damping * (reference.v - v)
+        weights = np.full(nv, s.posture_weight)
+        weights[:6] = s.base_weight
+        hessian[:nv, :nv] += np.diag(weights)
+        gradient[:nv] -= weights * dv_desired
+        if s.momentum_weight > 0:
+            ref = reference.centroidal
+            mass = self.robot.mass
+            dl_desired = mass * (ref.com_acceleration + s.com_stiffness * (ref.com - com)
+                                 + s.com_damping * (ref.com_velocity - hg[:3] / mass))
+            dk_desired = ref.angular_momentum_rate + s.angular_momentum_gain * (ref.angular_momentum - hg[3:])
+            target = np.concatenate([dl_desired, dk_desired]) - dh_drift
+            # Scale by the mass so both tasks are in [m/s^2]-like units.
+            w = s.momentum_weight / mass**2
+            hessian[:nv, :nv] += w * momentum_matrix.T @ momentum_matrix
+            gradient[:nv] -= w * momentum_matrix.T @ target
+        planned = np.concatenate([np.asarray(reference.contact_forces.get(c, np.zeros((n, 3)))).reshape(-1)
+                                  for c, n in zip(contacts, points_per_contact)]) if n_f else np.zeros(0)
+        hessian[nv:, nv:] += s.force_weight * np.eye(n_f)
+        gradient[nv:] -= s.force_weight * planned
+        hessian[np.diag_indices(n_var)] += 1e-8  # strictly convex for the solver
+
+        solver = self._solve(contacts, hessian, gradient, a_eq, b_eq, c_in, lower, upper)
+        x = solver.results.x
+        acceleration = x[:nv]
+        forces = x[nv:]
+        torque = mass_matrix[6:] @ acceleration + nonlinear[6:] - jacobian_points[:, 6:].T @ forces + damping_torque
+        clipped = np.clip(torque, -self.effort_limit, self.effort_limit)
+        forces_by_contact = {}
+        offset = 0
+        for contact, n_points in zip(contacts, points_per_contact):
+            forces_by_contact[contact] = forces[offset:offset + 3 * n_points].reshape(n_points, 3)
+            offset += 3 * n_points
+        return ControlOutput(clipped, acceleration, forces_by_contact, str(solver.results.info.status),
+                             int(solver.results.info.iter),
+                             bool(np.any(np.abs(torque) > self.effort_limit * (1 + 1e-6))))
+
+
+def standing_forces(robot: RobotModel, q: np.ndarray, contacts: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Vertical point forces that carry the weight with the centre of pressure
+    under the CoM of ``q`` (static equilibrium), world frame [N].
+
+    The least-norm split of the weight over the contact points whose
+    weighted mean position is the CoM's ground projection.
+    """
+    points = []
+    for contact in contacts:
+        placement = robot.transform_effector_to_world(q, contact)
+        local = robot.config.effectors[contact].points_in_contact_frame
+        points.append(local @ placement[:3, :3].T + placement[:3, 3])
+    points_world = np.concatenate(points)
+    com = robot.com(q)
+    # sum w = 1, sum w p_xy = c_xy, least ||w||.
+    constraints = np.vstack([np.ones(len(points_world)), points_world[:, 0], points_world[:, 1]])
+    weights = np.linalg.lstsq(constraints, np.array([1.0, com[0], com[1]]), rcond=None)[0]
+    weight = -robot.mass * GRAVITY
+    forces, offset = {}, 0
+    for contact, p in zip(contacts, points):
+        forces[contact] = np.outer(weights[offset:offset + len(p)], weight)
+        offset += len(p)
+    return forces
