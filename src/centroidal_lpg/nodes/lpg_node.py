@@ -1,0 +1,267 @@
+"""lpg node: the centroidal OCP in receding horizon (paper Sec. V-C).
+
+Each tick at time t: activate the newest received contact sequence if its
+start stamp is <= t (the switch happens at the first tick at or after the
+stamp, from the current reference state at t, or from the newest measured
+state in closed loop), solve over the horizon from the plan time
+``t - stamp``, publish the horizon (``centroidal_trajectory``), the state at
+t (``centroidal_reference``) and ``lpg/status``. A failed solve publishes the
+previous solution shifted to t with ``fallback = true`` and an ERROR
+status; nothing non-finite is ever published. After its last tick
+(plan time >= duration) a plan is done and the node idles.
+
+Time is injectable: with ``use_timer = false`` the owner calls
+:meth:`LpgNode.tick` with the (sim) time; otherwise a timer at ``rate``
+calls it with the node's clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
+from lpg_msgs.msg import CentroidalTrajectory as CentroidalTrajectoryMsg
+from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
+from lpg_msgs.msg import SolverStatus
+
+from ..contacts import ContactSequence
+from ..exceptions import LpgError
+from ..mpc import RecedingHorizon
+from ..ocp import OcpSettings
+from ..robot import RobotModel, load_robot
+from ..trajectory import CentroidalState, CentroidalTrajectory
+from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_REFERENCE, TOPIC_SEQUENCE,
+                     TOPIC_STATUS, TOPIC_TRAJECTORY, now_s, status_msg)
+from .conversions import (contact_points_world, sequence_from_msg, state_from_msg, state_is_finite,
+                          state_to_msg, trajectory_to_msg)
+
+SOURCE = "lpg"
+
+
+def shifted(trajectory: CentroidalTrajectory, time_s: float) -> CentroidalTrajectory:
+    """The part of ``trajectory`` from ``time_s`` [s] on, its first knot the
+    state at ``time_s`` (held at the last knot after the end)."""
+    first = trajectory.state_at(time_s)
+    keep = trajectory.times > first.time + 1e-9
+    forces = {name: np.concatenate([first.contact_forces[name][None], f[keep]])
+              for name, f in trajectory.contact_forces.items()}
+    return CentroidalTrajectory(
+        np.concatenate([[first.time], trajectory.times[keep]]),
+        np.concatenate([first.com[None], trajectory.com[keep]]),
+        np.concatenate([first.com_velocity[None], trajectory.com_velocity[keep]]),
+        np.concatenate([first.com_acceleration[None], trajectory.com_acceleration[keep]]),
+        np.concatenate([first.angular_momentum[None], trajectory.angular_momentum[keep]]),
+        np.concatenate([first.angular_momentum_rate[None], trajectory.angular_momentum_rate[keep]]),
+        forces, trajectory.mass, trajectory.plan_id)
+
+
+@dataclass
+class ActivePlan:
+    """The plan being executed.
+
+    Attributes:
+        sequence: Its contact sequence.
+        start_s: Absolute time of its start (the ContactSequence stamp) [s].
+        last: Last good horizon solution, for the fallback.
+        done: True after its last tick.
+    """
+
+    sequence: ContactSequence
+    start_s: float
+    last: CentroidalTrajectory | None = None
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class TickReport:
+    """What one tick did (for the in-process runner and tests).
+
+    Attributes:
+        time_s: Tick time [s].
+        plan_id: Active plan (0: none).
+        published: True when a reference was published.
+        ok: True when the solve succeeded.
+        fallback: True when the shifted previous plan was published.
+        solve_time_s: Solver wall time [s].
+        done: True when this was the plan's last tick.
+    """
+
+    time_s: float
+    plan_id: int
+    published: bool
+    ok: bool
+    fallback: bool
+    solve_time_s: float
+    done: bool
+
+
+class LpgNode(CountingNode):
+    """Receding-horizon centroidal pattern generator.
+
+    Parameters (ROS):
+        rate (float): Tick rate [Hz] (default 100).
+        horizon (float): Horizon length [s] (default 2.0).
+        control (str): ``forces`` or ``wrench``.
+        robot (str): Robot used until a sequence names another.
+        closed_loop (bool): Re-plan from ``centroidal_state_measured``.
+        world_frame (str): Frame of the outputs [world].
+        use_timer (bool): Tick from a timer on the node's clock (false: the
+            owner calls :meth:`tick`).
+    """
+
+    def __init__(self, **node_options) -> None:
+        super().__init__("lpg", **node_options)
+        self.rate = float(self.declare_parameter("rate", 100.0).value)
+        self.horizon = float(self.declare_parameter("horizon", 2.0).value)
+        self.control = str(self.declare_parameter("control", "forces").value)
+        self.robot_name = str(self.declare_parameter("robot", "talos").value)
+        self.closed_loop = bool(self.declare_parameter("closed_loop", False).value)
+        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
+        use_timer = bool(self.declare_parameter("use_timer", True).value)
+        self.settings = OcpSettings.from_yaml(control=self.control)
+        self.trajectory_publisher = self.create_publisher(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, QOS_STREAM)
+        self.reference_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_REFERENCE, QOS_STREAM)
+        self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
+        self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
+        if self.closed_loop:
+            self.create_subscription(CentroidalStateMsg, TOPIC_MEASURED, self._on_measured, QOS_STREAM)
+        self._lock = threading.Lock()
+        self._pending: tuple[ContactSequence, float] | None = None
+        self._measured: CentroidalStateMsg | None = None
+        self._horizons: dict[str, RecedingHorizon] = {}
+        self.active: ActivePlan | None = None
+        self.superseded = 0
+        self.reports: list[TickReport] = []
+        self.robot: RobotModel = load_robot(self.robot_name)
+        self._mpc(self.robot_name)  # build the OCP before the first tick, not during it
+        if use_timer:
+            self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
+
+    def _mpc(self, robot_name: str) -> RecedingHorizon:
+        if robot_name not in self._horizons:
+            self._horizons[robot_name] = RecedingHorizon(load_robot(robot_name), self.settings,
+                                                         horizon_s=self.horizon)
+        return self._horizons[robot_name]
+
+    def _on_sequence(self, msg: ContactSequenceMsg) -> None:
+        sequence, start_s = sequence_from_msg(msg)
+        with self._lock:
+            if self._pending is not None:
+                self.superseded += 1  # several plans between two ticks: the newest wins
+            self._pending = (sequence, start_s)
+
+    def _on_measured(self, msg: CentroidalStateMsg) -> None:
+        if state_is_finite(msg):
+            with self._lock:
+                self._measured = msg
+
+    @property
+    def done(self) -> bool:
+        """True when the active plan is done and no other plan waits."""
+        return self.active is not None and self.active.done and self._pending is None
+
+    def _activate(self, time_s: float) -> None:
+        with self._lock:
+            pending = self._pending
+            if pending is None or pending[1] > time_s + 1e-9:
+                return
+            self._pending = None
+            measured = self._measured
+        sequence, start_s = pending
+        x0 = None
+        if measured is not None:
+            x0 = state_from_msg(measured, start_s)
+        elif self.active is not None and self.active.last is not None:
+            x0 = self.active.last.state_at(time_s - self.active.start_s)
+        self.robot = load_robot(sequence.robot)
+        self._mpc(sequence.robot).set_sequence(sequence, x0=x0)
+        self.active = ActivePlan(sequence, start_s)
+        self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
+                               f"(plan time {time_s - start_s:.3f} s)")
+
+    def tick(self, time_s: float) -> TickReport:
+        """One receding-horizon step at absolute time ``time_s`` [s]."""
+        self._activate(time_s)
+        active = self.active
+        if active is None or active.done:
+            report = TickReport(time_s, active.sequence.plan_id if active else 0, False, False, False, 0.0,
+                                False)
+            self.reports.append(report)
+            return report
+        sequence = active.sequence
+        plan_time = time_s - active.start_s
+        measured = None
+        if self.closed_loop:
+            with self._lock:
+                latest = self._measured
+            if latest is not None:
+                measured = state_from_msg(latest, active.start_s)
+        message, ok, fallback = "", False, False
+        iterations, solve_time_s, cost, max_gap = 0, 0.0, 0.0, 0.0
+        try:
+            result = self._mpc(sequence.robot).step(plan_time, measured_state=measured)
+            iterations, solve_time_s = int(result.iterations), float(result.solve_time_s)
+            cost, max_gap = float(getattr(result, "cost", 0.0)), float(getattr(result, "max_gap", 0.0))
+            ok = bool(result.ok) and not result.fallback and result.trajectory.is_finite()
+            message = result.message
+            horizon = result.trajectory if result.trajectory.is_finite() else None
+            fallback = bool(result.fallback)
+        except LpgError as error:
+            horizon, message = None, f"solver raised: {error}"
+        if not ok and not fallback:
+            fallback = True
+            horizon = None
+        if horizon is None and active.last is not None:
+            horizon = shifted(active.last, plan_time)
+        if ok:
+            active.last = horizon
+        period = 1.0 / self.rate
+        active.done = plan_time + period > sequence.duration + 1e-9
+        level = SolverStatus.OK if ok else SolverStatus.ERROR
+        status = status_msg(SOURCE, time_s, level, plan_id=sequence.plan_id, active_plan_id=sequence.plan_id,
+                            formulation=self.control, converged=ok, fallback=fallback, iterations=iterations,
+                            solve_time=solve_time_s, cost=cost if np.isfinite(cost) else 0.0,
+                            horizon=self.horizon, plan_time=plan_time, plan_duration=sequence.duration,
+                            max_gap=max_gap if np.isfinite(max_gap) else 0.0,
+                            error_reason="" if ok else "solver_failed",
+                            message=message or ("ok" if ok else "solve failed"))
+        published = horizon is not None
+        if published:
+            config = self.robot.config
+            reference = horizon.state_at(plan_time)
+            points = contact_points_world(sequence, config, plan_time)
+            self.reference_publisher.publish(
+                state_to_msg(reference, active.start_s, sequence.plan_id, self.world_frame, points))
+            self.trajectory_publisher.publish(
+                trajectory_to_msg(horizon, sequence, config, active.start_s, self.world_frame))
+        else:
+            status.message = "solve failed and no previous solution to fall back on: " + status.message
+        self.status_publisher.publish(status)
+        if not ok:
+            self.get_logger().error(f"plan {sequence.plan_id} t = {plan_time:.3f} s: {status.message}")
+        report = TickReport(time_s, sequence.plan_id, published, ok, fallback, solve_time_s, active.done)
+        self.reports.append(report)
+        return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the node alone: ``python -m centroidal_lpg.nodes.lpg_node --rate 100``."""
+    from .process import spin_node
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--rate", type=float, default=100.0, help="[Hz]")
+    parser.add_argument("--horizon", type=float, default=2.0, help="[s]")
+    parser.add_argument("--control", choices=("forces", "wrench"), default="forces")
+    parser.add_argument("--closed-loop", action="store_true")
+    args, ros_args = parser.parse_known_args(argv)
+    return spin_node(LpgNode, ros_args, {"robot": args.robot, "rate": args.rate, "horizon": args.horizon,
+                                         "control": args.control, "closed_loop": args.closed_loop})
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,380 @@
+"""Run the whole pipeline on a scenario and record it:
+
+    python -m centroidal_lpg.run --scenario flat_walk [--robot talos] [--rate 100]
+        [--horizon 2.0] [--control forces|wrench] [--bag bags/<name>]
+        [--realtime | --processes]
+
+Default (stepped): every node in this process on a MultiThreadedExecutor,
+with sim time. The runner publishes ``/clock`` t_k = k / rate, waits until
+every node's clock shows t_k, calls the lpg node's tick, then waits until
+the IK has consumed the reference and the recorder holds every message
+published so far. Runs are therefore deterministic and as fast as the
+solver allows. ``--realtime``: same process, wall clock, timers.
+``--processes``: one process per node (wall clock), this process only
+watches ``lpg/status``. The run ends by itself after the plan's last tick
+and prints a summary read back from the bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .bag.analysis import RunSummary, summarize_bag
+from .nodes.common import TOPIC_STATUS, default_ros_environment
+
+DELIVERY_TIMEOUT_S = 30.0
+"""Longest wait for a message to cross DDS before the run is declared stuck [s]."""
+
+
+@dataclass
+class RunOptions:
+    """Options of one run (the command-line flags)."""
+
+    scenario: str = "flat_walk"
+    robot: str = "talos"
+    rate: float = 100.0
+    horizon: float = 2.0
+    control: str = "forces"
+    bag: str = ""
+    closed_loop: bool = False
+    max_ticks: int = 0
+    extra_nodes: list = field(default_factory=list)
+
+    def bag_path(self) -> Path:
+        """Requested bag folder (bags/<scenario>_<time> by default)."""
+        if self.bag:
+            return Path(self.bag)
+        return Path("bags") / f"{Path(self.scenario).stem}_{time.strftime('%Y%m%d_%H%M%S')}"
+
+
+def _wait(condition, what: str, timeout_s: float = DELIVERY_TIMEOUT_S) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"stuck waiting for {what}")
+        time.sleep(0.0005)
+
+
+class SteppedPipeline:
+    """All nodes in one process on a MultiThreadedExecutor, stepped sim time.
+
+    Use as a context manager; :meth:`run_plan` ticks until the active plan is
+    done. Tests use it directly (``submit`` / ``tick``) to publish plans
+    between ticks.
+    """
+
+    def __init__(self, options: RunOptions, with_ik: bool | None = None) -> None:
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rosgraph_msgs.msg import Clock
+
+        from .nodes.common import QOS_LATCHED
+        from .nodes.contact_sequence_node import ContactSequenceNode
+        from .nodes.lpg_node import LpgNode
+        from .nodes.recorder_node import RecorderNode
+
+        default_ros_environment()
+        self.options = options
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        sim = Parameter("use_sim_time", value=True)
+
+        def params(**values):
+            return dict(context=self.context,
+                        parameter_overrides=[sim] + [Parameter(k, value=v) for k, v in values.items()])
+
+        self.runner = rclpy.create_node("runner", **params())
+        self.clock_publisher = self.runner.create_publisher(Clock, "/clock", QOS_LATCHED)
+        self._publish_clock(0.0)
+        self.recorder = RecorderNode(**params(bag=str(options.bag_path()), discovery_period=0.0))
+        self.contact_sequence = ContactSequenceNode(**params(robot=options.robot))
+        self.lpg = LpgNode(**params(rate=options.rate, horizon=options.horizon, control=options.control,
+                                    robot=options.robot, closed_loop=options.closed_loop, use_timer=False))
+        self.ik = None
+        if with_ik is None:
+            with_ik = _wb_ik_available()
+        if with_ik:
+            from .nodes.ik_node import IkNode
+
+            self.ik = IkNode(**params(robot=options.robot))
+        self.extra = [make(**params()) for make in options.extra_nodes]
+        self.nodes = [self.runner, self.recorder, self.contact_sequence, self.lpg] \
+            + ([self.ik] if self.ik else []) + self.extra
+        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+        self.time_s = 0.0
+        self.ticks = 0
+        self._wait_for_graph()
+
+    @property
+    def counting_nodes(self) -> list:
+        """Nodes whose publishers count messages."""
+        return [n for n in self.nodes if hasattr(n, "published")]
+
+    def _publish_clock(self, time_s: float) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        from .nodes.conversions import time_to_msg
+
+        self.clock_publisher.publish(Clock(clock=time_to_msg(time_s)))
+
+    def _wait_for_graph(self) -> None:
+        # The recorder must be subscribed to every publisher before the first
+        # message, or volatile messages would be lost.
+        topics = {t for node in self.counting_nodes for t in node.published}
+
+        def ready() -> bool:
+            self.recorder.discover()
+            if not topics <= set(self.recorder.counts):
+                return False
+            return all(p.get_subscription_count() > 0 for node in self.counting_nodes
+                       for p in node.publishers if p.topic_name in topics)
+        _wait(ready, f"the recorder to subscribe to {sorted(topics)}")
+
+    def _published(self) -> dict[str, int]:
+        total: dict[str, int] = {}
+        for node in self.counting_nodes:
+            for topic, count in node.published.items():
+                total[topic] = total.get(topic, 0) + count
+        return total
+
+    def settle(self) -> None:
+        """Wait until the IK consumed every reference and the recorder holds
+        every message published so far."""
+        if self.ik is not None:
+            references = self.lpg.published.get("/centroidal_reference", 0)
+            _wait(lambda: self.ik.steps + self.ik.ignored >= references, "the IK to take the references")
+
+        def recorded() -> bool:
+            self.recorder.discover()
+            counts = self.recorder.counts
+            return all(counts.get(t, 0) >= n for t, n in self._published().items())
+        _wait(recorded, "the recorder to receive every message")
+
+    def set_time(self, time_s: float) -> None:
+        """Advance sim time to ``time_s`` [s] and wait until every node sees it."""
+        self.time_s = time_s
+        self._publish_clock(time_s)
+        target = int(round(time_s * 1e9))
+        _wait(lambda: all(n.get_clock().now().nanoseconds >= target for n in self.nodes),
+              f"every node's clock to reach {time_s:.3f} s")
+
+    def tick(self):
+        """One lpg tick at the next k / rate; returns its TickReport."""
+        self.set_time(self.ticks / self.options.rate)
+        report = self.lpg.tick(self.time_s)
+        self.ticks += 1
+        self.settle()
+        return report
+
+    def submit_scenario(self, name: str):
+        """Publish a scenario through the contact_sequence node and wait until
+        the lpg node holds it."""
+        sequence = self.contact_sequence.submit_scenario(name)
+        self.settle()
+        if sequence is not None:
+            _wait(lambda: self.lpg._pending is not None or (
+                self.lpg.active is not None and self.lpg.active.sequence.plan_id == sequence.plan_id),
+                "the lpg node to receive the sequence")
+        return sequence
+
+    def run_plan(self, progress: bool = True) -> None:
+        """Tick until the active plan is done (or ``max_ticks``)."""
+        from tqdm import tqdm
+
+        pending = self.lpg._pending
+        duration = pending[0].duration if pending else 0.0
+        total = int(duration * self.options.rate) + 1
+        bar = tqdm(total=total, desc="lpg ticks", unit="tick", disable=not progress, leave=False)
+        while not self.lpg.done:
+            self.tick()
+            bar.update()
+            if self.options.max_ticks and self.ticks >= self.options.max_ticks:
+                break
+        bar.close()
+
+    def close(self) -> Path:
+        """Stop everything, finish the bag; returns its path."""
+        self.settle()
+        self.executor.shutdown()
+        self._thread.join(timeout=10)
+        self.recorder.close()
+        for node in self.nodes:
+            node.destroy_node()
+        self.context.try_shutdown()
+        return self.recorder.bag_path
+
+    def __enter__(self) -> "SteppedPipeline":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.context.ok():
+            self.close()
+
+
+def _wb_ik_available() -> bool:
+    try:
+        import wb_ik  # noqa: F401  (the IK library is written in parallel)
+    except ImportError:
+        return False
+    return hasattr(wb_ik, "WholeBodyIk")
+
+
+def run_stepped(options: RunOptions) -> Path:
+    """The default mode; returns the bag path."""
+    pipeline = SteppedPipeline(options)
+    try:
+        if pipeline.ik is None:
+            print("note: wb_ik is not installed yet: running without the ik node", file=sys.stderr)
+        if pipeline.submit_scenario(options.scenario) is None:
+            raise SystemExit(f"scenario rejected: {pipeline.contact_sequence.rejected[-1]}")
+        pipeline.run_plan()
+    finally:
+        bag = pipeline.close()
+    return bag
+
+
+def run_realtime(options: RunOptions) -> Path:
+    """All nodes in this process, wall clock and timers."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from .nodes.contact_sequence_node import ContactSequenceNode
+    from .nodes.lpg_node import LpgNode
+    from .nodes.recorder_node import RecorderNode
+
+    default_ros_environment()
+    rclpy.init()
+    recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(options.bag_path()))])
+    lpg = LpgNode(parameter_overrides=[Parameter(k, value=v) for k, v in dict(
+        rate=options.rate, horizon=options.horizon, control=options.control, robot=options.robot,
+        closed_loop=options.closed_loop).items()])
+    nodes = [recorder, lpg]
+    if _wb_ik_available():
+        from .nodes.ik_node import IkNode
+
+        nodes.append(IkNode(parameter_overrides=[Parameter("robot", value=options.robot)]))
+    executor = MultiThreadedExecutor(num_threads=4)
+    for node in nodes:
+        executor.add_node(node)
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:  # let the recorder discover the publishers
+        executor.spin_once(timeout_sec=0.05)
+    sequence_node = ContactSequenceNode(parameter_overrides=[Parameter("robot", value=options.robot),
+                                                             Parameter("scenario", value=options.scenario)])
+    executor.add_node(sequence_node)
+    nodes.append(sequence_node)
+    try:
+        while not lpg.done:
+            executor.spin_once(timeout_sec=0.1)
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:  # the last messages reach the recorder
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        recorder.close()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return recorder.bag_path
+
+
+def run_processes(options: RunOptions) -> Path:
+    """One process per node; returns the bag path."""
+    import rclpy
+    from lpg_msgs.msg import SolverStatus
+
+    from .bag.writer import fresh_bag_path
+    from .nodes.common import QOS_STREAM
+
+    default_ros_environment()
+    bag = fresh_bag_path(options.bag_path())
+    python = [sys.executable, "-m"]
+    commands = [
+        python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag)],
+        python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
+                  "--horizon", str(options.horizon), "--control", options.control]
+        + (["--closed-loop"] if options.closed_loop else []),
+    ]
+    if _wb_ik_available():
+        commands.append(python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot])
+    commands.append(python + ["centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot,
+                              "--scenario", options.scenario])
+    rclpy.init()
+    watcher = rclpy.create_node("run_watcher")
+    statuses: list[SolverStatus] = []
+    watcher.create_subscription(SolverStatus, TOPIC_STATUS, statuses.append, QOS_STREAM)
+    processes: list[subprocess.Popen] = []
+    try:
+        for k, command in enumerate(commands):
+            processes.append(subprocess.Popen(command, env=os.environ.copy()))
+            # the recorder and the lpg (which builds its OCP) start before the plan is sent
+            settle_s = 3.0 if k == 0 else 1.0
+            end = time.monotonic() + settle_s
+            while time.monotonic() < end:
+                rclpy.spin_once(watcher, timeout_sec=0.05)
+        while True:
+            rclpy.spin_once(watcher, timeout_sec=0.1)
+            lpg = [s for s in statuses if s.source == "lpg"]
+            if lpg and lpg[-1].plan_time + 1.0 / options.rate > lpg[-1].plan_duration + 1e-9:
+                break
+            if any(p.poll() is not None for p in processes):
+                raise SystemExit("a node process exited early")
+        time.sleep(0.5)
+    finally:
+        for process in reversed(processes):  # the recorder stops last
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                try:
+                    process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+        watcher.destroy_node()
+        rclpy.try_shutdown()
+    return bag
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
+    """Options and mode (stepped | realtime | processes) from the command line."""
+    parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.run", description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="flat_walk", help="name in config/scenarios or a YAML path")
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
+    parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
+    parser.add_argument("--control", choices=("forces", "wrench"), default="forces")
+    parser.add_argument("--bag", default="", help="bag folder (default bags/<scenario>_<date>)")
+    parser.add_argument("--closed-loop", action="store_true",
+                        help="lpg re-plans from centroidal_state_measured")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--realtime", action="store_true", help="wall clock, one process")
+    mode.add_argument("--processes", action="store_true", help="one process per node, wall clock")
+    args = parser.parse_args(argv)
+    options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control, args.bag,
+                         args.closed_loop)
+    return options, "processes" if args.processes else "realtime" if args.realtime else "stepped"
+
+
+def main(argv: list[str] | None = None) -> int:
+    options, mode = parse_args(argv)
+    start = time.perf_counter()
+    bag = {"stepped": run_stepped, "realtime": run_realtime, "processes": run_processes}[mode](options)
+    summary: RunSummary = summarize_bag(bag)
+    print(summary.format(f"{mode} run, {time.perf_counter() - start:.1f} s wall"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
