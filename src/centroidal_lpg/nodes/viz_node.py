@@ -131,6 +131,7 @@ class VizNode(CountingNode):
         self._references: dict[int, CentroidalStateMsg] = {}
         self._next_markers_s = -np.inf
         self.frames = 0
+        self.references = 0
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, QOS_STREAM)
         self.create_subscription(PoseStamped, TOPIC_BASE_POSE, self._on_base_pose, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
@@ -144,6 +145,7 @@ class VizNode(CountingNode):
     def _on_reference(self, msg: CentroidalStateMsg) -> None:
         self._references[stamp_ns(msg.header.stamp)] = msg
         _trim(self._references)
+        self.references += 1
 
     def _on_joint_state(self, msg: JointState) -> None:
         key = stamp_ns(msg.header.stamp)
@@ -172,6 +174,7 @@ class VizNode(CountingNode):
         q = q_from_joint_state(self.robot.model, list(joints.name), np.asarray(joints.position),
                                np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w]), self.robot.q_reference)
         time_s = key * 1e-9
+        # The reference of this stamp, or the latest before it when it has not arrived yet.
         reference = self._reference_at(key)
         reference_com, forces = None, None
         if reference is not None:

@@ -38,8 +38,9 @@ def _latched_qos():
 
 
 def _stamp(ts, time: float):
-    seconds = int(np.floor(time))
-    return ts.types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=int(round((time - seconds) * 1e9)))
+    nanoseconds = int(round(time * 1e9))
+    return ts.types["builtin_interfaces/msg/Time"](sec=nanoseconds // 1_000_000_000,
+                                                   nanosec=nanoseconds % 1_000_000_000)
 
 
 class SceneBagWriter:
