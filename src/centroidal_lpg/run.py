@@ -46,6 +46,7 @@ class RunOptions:
     bag: str = ""
     closed_loop: bool = False
     max_ticks: int = 0
+    domain_id: int | None = None
     extra_nodes: list = field(default_factory=list)
 
     def bag_path(self) -> Path:
@@ -85,7 +86,7 @@ class SteppedPipeline:
         default_ros_environment()
         self.options = options
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=options.domain_id)
         sim = Parameter("use_sim_time", value=True)
 
         def params(**values):

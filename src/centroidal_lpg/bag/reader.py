@@ -78,12 +78,22 @@ def stream_mcap(mcap_path: Path | str) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, schema name, log time [ns], CDR bytes) of every complete
     message in an MCAP file, also a truncated one (stops at the cut)."""
     from mcap.exceptions import McapError
-    from mcap.reader import NonSeekingReader
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
 
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
     with open(mcap_path, "rb") as stream:
-        reader = NonSeekingReader(stream, validate_crcs=True)
+        # Record by record: the summary a killed writer never wrote is not needed.
+        records = StreamReader(stream, skip_magic=False, emit_chunks=False).records
         try:
-            for schema, channel, message in reader.iter_messages():
-                yield channel.topic, schema.name if schema else "", message.log_time, bytes(message.data)
+            for record in records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, record.schema_id)
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    topic, schema_id = channels[record.channel_id]
+                    yield topic, schemas.get(schema_id, ""), record.log_time, bytes(record.data)
         except (McapError, EOFError, ValueError):
             return

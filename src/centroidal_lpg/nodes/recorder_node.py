@@ -80,6 +80,8 @@ class RecorderNode(Node):
         self.discover()
         if period > 0:
             self.create_timer(period, self.discover)
+        # Flush on a timer too: the last messages before a quiet spell (or a kill) reach the disk.
+        self.create_timer(flush_period, self.writer.flush)
 
     def discover(self) -> list[str]:
         """Subscribe to the topics that appeared since the last call; returns them."""
