@@ -30,7 +30,7 @@ from lpg_msgs.msg import SolverStatus
 
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-from wb_ik import IkSettings, WholeBodyIk
+from wb_ik import IkError, IkSettings, WholeBodyIk
 
 from ..contacts import ContactSequence
 from ..robot import load_robot
@@ -48,6 +48,8 @@ class IkNode(CountingNode):
     Parameters (ROS):
         robot (str): Robot [talos] (a sequence naming another one switches).
         ik_config (str): YAML file of IkSettings ('' = wb_ik's default).
+        rate (float): Expected reference rate [Hz]: the first step integrates
+            over 1 / rate, later ones over the last gap between references.
         world_frame (str): Frame of the outputs [world].
     """
 
@@ -55,6 +57,7 @@ class IkNode(CountingNode):
         super().__init__("ik", **node_options)
         robot_name = str(self.declare_parameter("robot", "talos").value)
         config = str(self.declare_parameter("ik_config", "").value)
+        self.rate = float(self.declare_parameter("rate", 100.0).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         self.settings = IkSettings.from_yaml(config) if config else IkSettings.from_yaml()
         self.joint_state_publisher = self.create_publisher(JointState, TOPIC_JOINT_STATES, QOS_STREAM)
@@ -68,7 +71,6 @@ class IkNode(CountingNode):
         self._set_robot(robot_name)
         self.sequence: ContactSequence | None = None
         self.start_s = 0.0
-        self._initialised_plan = 0
         self._last_time_s: float | None = None
         self.steps = 0
         self.failures = 0
@@ -81,7 +83,7 @@ class IkNode(CountingNode):
         model = self.robot.model
         # Joint 0 is the universe, 1 the free flyer; the rest are actuated, one DoF each.
         self.joint_names = [model.names[j] for j in range(2, model.njoints)]
-        self._q = None
+        self._initialised = False
 
     def _on_sequence(self, msg: ContactSequenceMsg) -> None:
         sequence, start_s = sequence_from_msg(msg)
@@ -96,22 +98,27 @@ class IkNode(CountingNode):
             return
         time_s = time_from_msg(msg.header.stamp)
         reference = state_from_msg(msg, self.start_s)
-        if self._q is None:
-            self._q = self.ik.initial_configuration(self.sequence)
-            self.ik.reset(self._q)
-        dt = 0.0 if self._last_time_s is None else time_s - self._last_time_s
+        if not self._initialised:
+            self.ik.reset(self.ik.initial_configuration(self.sequence))
+            self._initialised = True
+        dt = 1.0 / self.rate if self._last_time_s is None else time_s - self._last_time_s
         self._last_time_s = time_s
-        step = self.ik.step(reference.time, reference, self.sequence, dt)
+        # The IK holds the state at this reference's time; step() returns the
+        # acceleration now and integrates to the next reference (assumed one gap ahead).
+        q, v = self.ik.q.copy(), self.ik.v.copy()
+        try:
+            step = self.ik.step(reference.time, reference, self.sequence, dt if dt > 0 else 1.0 / self.rate)
+            ok, a, why = bool(step.ok) and bool(np.all(np.isfinite(step.a))), np.asarray(step.a), step.status
+        except IkError as error:
+            ok, a, why = False, np.zeros(len(v)), str(error)
         self.steps += 1
-        q, v, a = (np.asarray(x, dtype=float) for x in (step.q, step.v, step.a))
-        if not (step.ok and np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not ok:
             self.failures += 1
             self.status_publisher.publish(status_msg(
                 SOURCE, time_s, SolverStatus.ERROR, plan_id=msg.plan_id, active_plan_id=msg.plan_id,
                 plan_time=reference.time, plan_duration=self.sequence.duration, error_reason="ik_failed",
-                message=f"IK step failed at plan time {reference.time:.3f} s"))
+                message=f"IK step failed at plan time {reference.time:.3f} s: {why}"))
             return
-        self._q = q
         self._publish(msg, q, v, a, reference)
 
     def _publish(self, reference_msg: CentroidalStateMsg, q: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -149,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--ik-config", default="")
+    parser.add_argument("--rate", type=float, default=100.0, help="expected reference rate [Hz]")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(IkNode, ros_args, {"robot": args.robot, "ik_config": args.ik_config})
+    return spin_node(IkNode, ros_args, {"robot": args.robot, "ik_config": args.ik_config, "rate": args.rate})
 
 
 if __name__ == "__main__":

@@ -1,0 +1,125 @@
+"""Malformed plans published on contact_plan get a specific ERROR on
+lpg/status (reason, phase, field), the node survives, the next valid plan is
+accepted and keeps its place in the id sequence."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+
+from pipeline_fixtures import domain_id_for, lpg_msgs
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+
+from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_PLAN, QOS_STREAM
+from centroidal_lpg.nodes.contact_sequence_node import ContactSequenceNode
+
+pytestmark = pytest.mark.ros
+
+
+def patch(effector: str, x: float, y: float) -> lpg_msgs.ContactPatch:
+    msg = lpg_msgs.ContactPatch(effector=effector)
+    msg.placement.position.x, msg.placement.position.y = x, y
+    return msg
+
+
+def valid_plan() -> lpg_msgs.ContactPlan:
+    """Double support, right foot swings 0.1 m forward, double support."""
+    both = [patch("left_sole", 0.0, 0.085), patch("right_sole", 0.0, -0.085)]
+    moved = [patch("left_sole", 0.0, 0.085), patch("right_sole", 0.1, -0.085)]
+    return lpg_msgs.ContactPlan(robot="talos", phases=[
+        lpg_msgs.ContactPhase(duration=0.5, contacts=both),
+        lpg_msgs.ContactPhase(duration=0.6, contacts=[patch("left_sole", 0.0, 0.085)]),
+        lpg_msgs.ContactPhase(duration=0.5, contacts=moved)])
+
+
+def bad_plans() -> list[tuple[str, lpg_msgs.ContactPlan, tuple[str, int, str]]]:
+    """(name, plan, expected (error_reason, error_phase, error_field))."""
+    cases = []
+
+    def case(name, expected, edit):
+        plan = valid_plan()
+        plan = edit(plan) or plan
+        cases.append((name, plan, expected))
+
+    case("empty plan", ("empty_plan", -1, ""), lambda p: lpg_msgs.ContactPlan())
+    case("NaN position", ("non_finite", 1, "contacts[0].placement.position"),
+         lambda p: setattr(p.phases[1].contacts[0].placement.position, "x", math.nan))
+    case("inf duration", ("non_finite", 0, "duration"), lambda p: setattr(p.phases[0], "duration", math.inf))
+    case("NaN friction", ("non_finite", 2, "contacts[1].friction_coefficient"),
+         lambda p: setattr(p.phases[2].contacts[1], "friction_coefficient", math.nan))
+    case("NaN quaternion", ("non_finite", 0, "contacts[0].placement.orientation"),
+         lambda p: setattr(p.phases[0].contacts[0].placement.orientation, "z", math.nan))
+    case("zero duration", ("bad_duration", 2, "duration"), lambda p: setattr(p.phases[2], "duration", 0.0))
+    case("negative duration", ("bad_duration", 1, "duration"), lambda p: setattr(p.phases[1], "duration", -0.3))
+    case("unknown effector", ("unknown_effector", 2, "contacts[1].effector"),
+         lambda p: setattr(p.phases[2].contacts[1], "effector", "right_hand"))
+    case("non-unit quaternion", ("bad_quaternion", 2, "contacts[1].placement.orientation"),
+         lambda p: setattr(p.phases[2].contacts[1].placement.orientation, "w", 1.2))
+    case("unreachable step", ("unreachable", 2, "contacts[1].placement.position"),
+         lambda p: setattr(p.phases[2].contacts[1].placement.position, "y", -2.5))
+    case("unreachable contacts", ("unreachable", 0, "contacts"),
+         lambda p: p.phases[0].contacts.append(patch("left_gripper", 0.0, 2.5)))
+    case("no contact in a phase", ("no_contact", 1, "contacts"), lambda p: setattr(p.phases[1], "contacts", []))
+    case("thousands of phases", ("too_many_phases", -1, ""),
+         lambda p: setattr(p, "phases", [lpg_msgs.ContactPhase(duration=0.1, contacts=p.phases[0].contacts)
+                                         for _ in range(5000)]))
+    case("unknown robot", ("unknown_robot", -1, "robot"), lambda p: setattr(p, "robot", "hrp2"))
+    case("compact form without start", ("bad_field", -1, "start"),
+         lambda p: lpg_msgs.ContactPlan(steps=[lpg_msgs.Footstep(effector="left_sole")]))
+    return cases
+
+
+def test_each_bad_plan_gets_its_error_and_the_next_valid_plan_is_accepted():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id_for(2))
+    node = ContactSequenceNode(context=context)
+    user = rclpy.create_node("user", context=context)
+    statuses: list = []
+    sequences: list = []
+    user.create_subscription(lpg_msgs.SolverStatus, "lpg/status", statuses.append, QOS_STREAM)
+    user.create_subscription(lpg_msgs.ContactSequence, "contact_sequence", sequences.append, QOS_LATCHED)
+    publisher = user.create_publisher(lpg_msgs.ContactPlan, "contact_plan", QOS_PLAN)
+    executor = MultiThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(user)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+
+    def wait(condition, timeout_s=15.0):
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert time.monotonic() < deadline, "timed out"
+            time.sleep(0.01)
+
+    try:
+        wait(lambda: publisher.get_subscription_count() > 0 and node.status_publisher.get_subscription_count() > 0)
+        publisher.publish(valid_plan())
+        wait(lambda: len(sequences) == 1 and len(statuses) == 1)
+        assert sequences[0].plan_id == 1 and statuses[-1].level == lpg_msgs.SolverStatus.OK
+        for name, plan, (reason, phase, field) in bad_plans():
+            before = len(statuses)
+            publisher.publish(plan)
+            wait(lambda: len(statuses) > before)
+            status = statuses[-1]
+            assert status.source == "contact_sequence", name
+            assert status.level == lpg_msgs.SolverStatus.ERROR, name
+            assert (status.error_reason, status.error_phase, status.error_field) == (reason, phase, field), name
+            assert status.active_plan_id == 1, name  # the accepted plan stays active
+            assert reason in status.message and status.message, name
+        assert len(sequences) == 1  # nothing rejected was published
+        before = len(statuses)
+        publisher.publish(valid_plan())
+        wait(lambda: len(sequences) == 2 and len(statuses) > before)
+        assert sequences[1].plan_id == 2 and statuses[-1].level == lpg_msgs.SolverStatus.OK
+        assert len(node.rejected) == len(bad_plans())
+    finally:
+        executor.shutdown()
+        thread.join(timeout=5)
+        node.destroy_node()
+        user.destroy_node()
+        context.try_shutdown()
