@@ -1,0 +1,654 @@
+"""The centroidal OCP (paper eq. 20) by multiple shooting.
+
+Transcription (paper Sec. V-B):
+    * N shooting intervals whose durations are parameters (see
+      :mod:`.grid`); the structure is fixed, so nothing is rebuilt at run time;
+    * controls are continuous and piecewise linear in time (first-order hold):
+      a convex cone that holds at the nodes then holds on the whole interval,
+      so cone constraints at the nodes are exact;
+    * the node wrench omega_k = (F, tau_r) (weight units, torque about the
+      window's reference point r) is carried in the shooting state
+      ``X_k = (x_k, omega_k)``; the stage control is ``U_k = (f_k,
+      omega_{k+1})`` with the node's point forces f_k (forces only): every
+      stage couples only (X_k, U_k, X_{k+1}), the structure fatrop exploits,
+      and the bilinear coupling c x F stays 6-wide however many contact
+      points there are (a small, cheap Hessian); the point forces enter
+      linearly through omega_k = A_k f_k and their own cones;
+    * the dynamics are integrated exactly, better than the RK4 the paper
+      asks for: with affine forces ddc is affine in time, so c is a cubic in
+      closed form, and dL/dt = sum p_j x f_j - c x F is a quartic that
+      Gauss-Legendre quadrature integrates exactly; every cost term is a
+      Gauss-Legendre quadrature on the same nodes, so the proxy is
+      integrated continuously (Sec. V-B e), not only checked at the nodes.
+
+Constraints: continuity (gaps), x(0) = x0, cones at every node (Lorentz
+cones of the point forces, or the quadratic CWC of the phases around the
+node), zero force for contacts that are not active on both sides of a node,
+and rest (dc = 0, L = 0) from the end of the sequence on (eq. 20e).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..contacts import ContactPhase, ContactSequence
+from ..dynamics import G0, STATE_SIZE
+from ..exceptions import PlanError
+from ..robot import RobotModel
+from ..trajectory import CentroidalTrajectory
+from .grid import ShootingGrid, build_grid
+from .proxy_term import load_proxy, log_likelihood_expression
+from .settings import OcpSettings
+
+INF = np.inf
+
+
+@dataclass(frozen=True)
+class EffectorSlot:
+    """Where an effector's data sits in the OCP vectors.
+
+    Attributes:
+        name: Effector name.
+        points_local: Contact points in the effector frame [m], shape (P, 3).
+        force_offset: Index of its first force component in u (forces only).
+    """
+
+    name: str
+    points_local: np.ndarray
+    force_offset: int
+
+
+@dataclass
+class OcpSolution:
+    """Result of one OCP solve.
+
+    Attributes:
+        trajectory: Centroidal trajectory on the shooting nodes.
+        converged: The solver reported success.
+        status: Solver return status.
+        iterations: Solver iterations.
+        solve_time_s: Wall time of the solve [s].
+        cost: Total cost.
+        cost_terms: Each cost term by name (unweighted integrals x weight).
+        max_gap: Largest continuity gap |X_{k+1} - F(X_k, w_k)|.
+        grid: The shooting grid.
+        primal: Decision vector (warm start of the next solve).
+        dual_g: Constraint multipliers (warm start).
+        control_nodes: Node controls u_k (weight units), shape (N+1, nu).
+        wrench_reference: Point the node wrenches' torques are about [m].
+        timings: Wall times of the solve's parts [s].
+    """
+
+    trajectory: CentroidalTrajectory
+    converged: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    cost: float
+    cost_terms: dict[str, float]
+    max_gap: float
+    grid: ShootingGrid
+    primal: np.ndarray
+    dual_g: np.ndarray
+    control_nodes: np.ndarray
+    wrench_reference: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def nominal_com_height(robot: RobotModel) -> float:
+    """CoM height above the soles (or feet) in the reference posture [m]."""
+    q = robot.q_reference
+    feet = [robot.transform_effector_to_world(q, name)[2, 3] for name, eff in robot.config.effectors.items()
+            if eff.kind == "planar" or name.endswith("FOOT")]
+    return float(robot.com(q)[2] - (np.mean(feet) if feet else 0.0))
+
+
+def standing_com(phase: ContactPhase, height: float) -> np.ndarray:
+    """CoM above the mean of the phase's contact positions at ``height`` [m]."""
+    feet = [c.position_world for c in phase.contacts if "gripper" not in c.effector] \
+        or [c.position_world for c in phase.contacts]
+    centre = np.mean(feet, axis=0)
+    return centre + np.array([0.0, 0.0, height])
+
+
+def initial_state(sequence: ContactSequence, robot: RobotModel) -> np.ndarray:
+    """At-rest state above the first phase's contacts: (c, 0, 0), shape (9,)."""
+    x0 = np.zeros(STATE_SIZE)
+    x0[:3] = standing_com(sequence.phases[0], nominal_com_height(robot))
+    return x0
+
+
+class CentroidalOcp:
+    """Multiple-shooting centroidal OCP of a fixed size, built once.
+
+    Args:
+        robot: The robot (mass, effectors and their contact points).
+        settings: Formulation, weights, transcription and solver options.
+        intervals: Number of shooting intervals N (fixes the problem size).
+    """
+
+    def __init__(self, robot: RobotModel, settings: OcpSettings, intervals: int) -> None:
+        self.robot = robot
+        self.settings = settings
+        self.intervals = int(intervals)
+        self.slots: list[EffectorSlot] = []
+        offset = 0
+        for name, effector in robot.config.effectors.items():
+            points = effector.points_in_contact_frame
+            self.slots.append(EffectorSlot(name, points, offset))
+            offset += 3 * len(points)
+        self.force_size = offset if settings.control == "forces" else 0
+        self.stage_state_size = STATE_SIZE + 6
+        self.control_size = self.force_size + 6
+        self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
+        self._cone_cache: dict[int, object] = {}
+        build_start = time.perf_counter()
+        self._build()
+        self.build_time_s = time.perf_counter() - build_start
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def interval_parameter_size(self) -> int:
+        """Per interval: duration, reference point r, per effector (a, p, R)."""
+        return 4 + 13 * len(self.slots)
+
+    @property
+    def point_count(self) -> int:
+        """Contact points over every effector."""
+        return sum(len(s.points_local) for s in self.slots)
+
+    @property
+    def node_parameter_size(self) -> int:
+        """Per node: forces: point positions - r (3P), per effector normal and
+        mu; wrench: two CWC slots (D, M) and null-space rows."""
+        if self.settings.control == "forces":
+            return 3 * self.point_count + 4 * len(self.slots)
+        return 2 * (6 + 36) + 36
+
+    @property
+    def null_row_count(self) -> int:
+        """Equality rows keeping the wrench in a degenerate cone's span; only
+        robots whose every contact is a point can have such phases."""
+        if self.settings.control == "forces":
+            return 0
+        return 0 if any(e.kind == "planar" for e in self.robot.config.effectors.values()) else 6
+
+    @property
+    def node_constraint_size(self) -> int:
+        """Path constraints at one node."""
+        if self.settings.control == "forces":
+            return 6 + self.point_count
+        return 2 + self.null_row_count
+
+    def _node_equality_mask(self) -> list[bool]:
+        if self.settings.control == "forces":
+            return [True] * 6 + [False] * self.point_count
+        return [False, False] + [True] * self.null_row_count
+
+    # ------------------------------------------------------------------ build
+    def _log_proxy(self, com: ca.SX, p_int: ca.SX) -> ca.SX:
+        if self.proxy is None:
+            return ca.SX(0)
+        rotations, positions, active = [], [], []
+        for index in range(len(self.slots)):
+            base = 4 + 13 * index
+            active.append(p_int[base])
+            positions.append(p_int[base + 1:base + 4])
+            rotations.append(ca.reshape(p_int[base + 4:base + 13], 3, 3))
+        return log_likelihood_expression(self.proxy, [s.name for s in self.slots], com,
+                                         rotations, positions, active, self.settings.proxy_mode)
+
+    def _build(self) -> None:
+        s = self.settings
+        nx, nf, N = STATE_SIZE, self.force_size, self.intervals
+        X = ca.SX.sym("X", self.stage_state_size)
+        U = ca.SX.sym("U", self.control_size)
+        p_int = ca.SX.sym("p_int", self.interval_parameter_size)
+        h, reference = p_int[0], p_int[1:4]
+        com0, velocity0, momentum0 = X[0:3], X[3:6], X[6:9]
+        wrench0, wrench1 = X[9:15], U[nf:nf + 6]
+        force0, torque0, force1, torque1 = wrench0[0:3], wrench0[3:6], wrench1[0:3], wrench1[3:6]
+        gravity = ca.DM([0.0, 0.0, -G0])
+        acceleration0 = G0 * force0 + gravity
+        jerk = G0 * (force1 - force0) / ca.fmax(h, 1e-9)
+
+        def com_at(t: ca.SX | float) -> ca.SX:
+            # exact: ddc is affine in time on the interval
+            return com0 + velocity0 * t + acceleration0 * t**2 / 2 + jerk * t**3 / 6
+
+        # Gauss-Legendre: exact for dl/dt (degree 4 in t) and ||ddc||^2
+        nodes, weights = np.polynomial.legendre.leggauss(s.quadrature_nodes)
+        nodes, weights = 0.5 * (nodes + 1.0), 0.5 * weights
+        momentum_gain = ca.SX.zeros(3)
+        quad = ca.SX.zeros(3)
+        for sigma, weight in zip(nodes, weights):
+            t = sigma * h
+            force = (1 - sigma) * force0 + sigma * force1
+            torque = (1 - sigma) * torque0 + sigma * torque1
+            com = com_at(t)
+            momentum_rate = G0 * (torque + ca.cross(reference - com, force))
+            acceleration = acceleration0 + jerk * t
+            momentum_gain += weight * h * momentum_rate
+            quad += weight * h * ca.vertcat(ca.sumsqr(acceleration), ca.sumsqr(momentum_rate),
+                                            -self._log_proxy(com, p_int))
+        x_next = ca.vertcat(com_at(h), velocity0 + acceleration0 * h + jerk * h**2 / 2,
+                            momentum0 + momentum_gain, wrench1)
+        rate = ca.sumsqr(wrench1 - wrench0) / ca.fmax(h, 1e-6)  # integral of ||d omega/dt||^2
+        effort = h * ca.sumsqr(U[:nf])  # rectangle rule; it only selects one force distribution
+        terms = ca.vertcat(s.weight_com_acceleration * quad[0], s.weight_angular_momentum_rate * quad[1],
+                           s.weight_proxy * quad[2], s.weight_force_regularization * effort,
+                           s.weight_control_rate * rate)
+        self.cost_names = ("com_acceleration", "angular_momentum_rate", "kinematic_proxy",
+                           "force_regularization", "control_rate")
+        self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
+        p_node = ca.SX.sym("p_node", self.node_parameter_size)
+        forces = ca.SX.sym("f", nf)
+        self.node_constraints = ca.Function("path", [X, forces, p_node],
+                                            [self._path_expression(X[9:15], forces, p_node)])
+
+        # Rows in fatrop's stage order: [gap_0, path_0, gap_1, path_1, ..., path_N];
+        # x(0) = x0 is part of path_0.
+        variables, constraints, equality = [], [], []
+        total_terms = ca.SX.zeros(len(self.cost_names))
+        P_int = ca.SX.sym("P_int", self.interval_parameter_size, N)
+        P_node = ca.SX.sym("P_node", self.node_parameter_size, N + 1)
+        x_init = ca.SX.sym("x_init", nx)
+        node_mask = self._node_equality_mask()
+        X_k = ca.SX.sym("X_0", self.stage_state_size)
+        for k in range(N):
+            U_k = ca.SX.sym(f"U_{k}", self.control_size)
+            X_next, terms = self.stage(X_k, U_k, P_int[:, k])
+            total_terms += terms
+            X_k1 = ca.SX.sym(f"X_{k + 1}", self.stage_state_size)
+            constraints.append(X_k1 - X_next)
+            equality += [True] * self.stage_state_size
+            if k == 0:
+                constraints.append(X_k[:nx] - x_init)
+                equality += [True] * nx
+            constraints.append(self.node_constraints(X_k, U_k[:nf], P_node[:, k]))
+            equality += node_mask
+            variables += [X_k, U_k]
+            X_k = X_k1
+        U_N = ca.SX.sym("U_N", nf)
+        variables += [X_k, U_N]
+        constraints.append(self.node_constraints(X_k, U_N, P_node[:, N]))
+        equality += node_mask
+        total_terms[3] += s.weight_force_regularization * P_int[0, N - 1] * ca.sumsqr(U_N)
+        g = ca.vertcat(*constraints)
+        w = ca.vertcat(*variables)
+        p = ca.vertcat(x_init, ca.vec(P_int), ca.vec(P_node))
+        self.variable_size, self.constraint_size, self.parameter_size = w.numel(), g.numel(), p.numel()
+        self.terms_function = ca.Function("terms", [w, p], [total_terms])
+        self._equality = equality
+        self._index_layout()
+        nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
+        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options())
+
+    def _path_expression(self, wrench: ca.SX, forces: ca.SX, p_node: ca.SX) -> ca.SX:
+        """Node constraints: forces: omega - A f = 0 and smooth Lorentz cones
+        mu f.n - sqrt(||f_t||^2 + eps^2) >= 0; wrench: the smooth quadratic
+        CWC alpha d.w - sqrt(||M w||^2 + eps^2) >= 0 of each adjacent phase."""
+        eps = self.settings.cone_smoothing
+        rows = []
+        if self.settings.control == "forces":
+            wrench_of_forces = ca.SX.zeros(6)
+            cones = []
+            point = 0
+            for index, slot in enumerate(self.slots):
+                base = 3 * self.point_count + 4 * index
+                normal, mu = p_node[base:base + 3], p_node[base + 3]
+                for j in range(len(slot.points_local)):
+                    force = forces[slot.force_offset + 3 * j:slot.force_offset + 3 * j + 3]
+                    lever = p_node[3 * point:3 * point + 3]
+                    wrench_of_forces += ca.vertcat(force, ca.cross(lever, force))
+                    normal_force = ca.dot(normal, force)
+                    tangential = force - normal_force * normal
+                    cones.append(mu * normal_force - ca.sqrt(ca.sumsqr(tangential) + eps**2))
+                    point += 1
+            return ca.vertcat(wrench - wrench_of_forces, *cones)
+        for slot in range(2):
+            base = 42 * slot
+            direction, shape = p_node[base:base + 6], ca.reshape(p_node[base + 6:base + 42], 6, 6)
+            rows.append(ca.dot(direction, wrench) - ca.sqrt(ca.sumsqr(ca.mtimes(shape, wrench)) + eps**2))
+        if self.null_row_count:
+            rows.append(ca.mtimes(ca.reshape(p_node[84:120], 6, 6), wrench))
+        return ca.vertcat(*rows)
+
+    def _index_layout(self) -> None:
+        nx, nf, N = STATE_SIZE, self.force_size, self.intervals
+        stride = self.stage_state_size + self.control_size
+        starts = np.arange(N + 1) * stride
+        self.x_index = starts[:, None] + np.arange(nx)
+        self.wrench_index = starts[:, None] + nx + np.arange(6)
+        self.force_index = starts[:, None] + self.stage_state_size + np.arange(nf)
+        self.next_wrench_index = starts[:N, None] + self.stage_state_size + nf + np.arange(6)
+        nc, gap = self.node_constraint_size, self.stage_state_size
+        path_rows, gap_rows, row = [], [], 0
+        for k in range(N):
+            gap_rows.append(np.arange(row, row + gap))
+            row += gap + (nx if k == 0 else 0)
+            path_rows.append(np.arange(row, row + nc))
+            row += nc
+        path_rows.append(np.arange(row, row + nc))
+        self.path_rows = np.array(path_rows)
+        self.gap_rows = np.concatenate(gap_rows)
+        self.stage_path_sizes = [nx + nc] + [nc] * N
+
+    def _solver_options(self) -> dict:
+        s = self.settings
+        common = {"expand": True, "print_time": False}
+        if s.solver == "ipopt":
+            return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
+                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": 1e-1,
+                                        "sb": "yes"}}
+        return {**common, "structure_detection": "manual", "N": self.intervals,
+                "nx": [self.stage_state_size] * (self.intervals + 1),
+                "nu": [self.control_size] * self.intervals + [self.force_size],
+                "ng": self.stage_path_sizes, "equality": self._equality, "debug": False,
+                "fatrop": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
+                           "mu_init": 1e-1}}
+
+    # ------------------------------------------------------------------ parameters
+    def _phase_cone(self, phase: ContactPhase):
+        """Quadratic CWC of a phase about its own mean contact point (cached)."""
+        key = id(phase)
+        cached = self._cone_cache.get(key)
+        if cached is None or cached[0] is not phase:
+            from ..cwc import build_quadratic_cwc
+
+            points, normals, mus = self._phase_points(phase)
+            cone = build_quadratic_cwc(points, normals, mus, alpha=self.settings.cwc_alpha,
+                                       reference_point=self.reference_point(phase))
+            cached = (phase, cone)
+            self._cone_cache[key] = cached
+        return cached[1]
+
+    def _phase_points(self, phase: ContactPhase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        points, normals, mus = [], [], []
+        for slot in self.slots:
+            patch = phase.contact(slot.name)
+            if patch is None:
+                continue
+            for point_local in slot.points_local:
+                points.append(patch.position_world + patch.rotation_world @ point_local)
+                normals.append(patch.normal_world)
+                mus.append(patch.friction_coefficient)
+        return np.array(points), np.array(normals), np.array(mus)
+
+    @staticmethod
+    def reference_point(phase: ContactPhase) -> np.ndarray:
+        """Mean contact position of a phase [m]: its CWC is built about it."""
+        return np.mean([c.position_world for c in phase.contacts], axis=0)
+
+    def window_reference(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
+        """Point the wrench torques are taken about over a whole window [m]:
+        one point for every node, so a node's wrench means the same on both
+        sides of a contact switch."""
+        return self.reference_point(sequence.phases[grid.phase_of_interval[0]])
+
+    def parameters(self, sequence: ContactSequence, grid: ShootingGrid, x0: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Parameter vector and bounds (lbx, ubx, lbg, ubg) of a window."""
+        N, nx = self.intervals, STATE_SIZE
+        P_int = np.zeros((self.interval_parameter_size, N))
+        P_node = np.zeros((self.node_parameter_size, N + 1))
+        lbx = np.full(self.variable_size, -INF)
+        ubx = np.full(self.variable_size, INF)
+        lbg = np.zeros(self.constraint_size)
+        ubg = np.zeros(self.constraint_size)
+        phases = [sequence.phases[i] for i in grid.phase_of_interval]
+        reference = self.window_reference(sequence, grid)
+        for k, phase in enumerate(phases):
+            P_int[0, k] = grid.durations[k]
+            P_int[1:4, k] = reference
+            for index, slot in enumerate(self.slots):
+                patch = phase.contact(slot.name)
+                base = 4 + 13 * index
+                rotation = np.eye(3) if patch is None else np.asarray(patch.rotation_world)
+                P_int[base + 4:base + 13, k] = rotation.reshape(-1, order="F")
+                if patch is not None:
+                    P_int[base, k] = 1.0
+                    P_int[base + 1:base + 4, k] = patch.position_world
+        for k in range(N + 1):
+            neighbours = [phases[i] for i in (k - 1, k) if 0 <= i < N]
+            rows = self.path_rows[k]
+            if self.settings.control == "forces":
+                self._force_node(k, neighbours, reference, rows, P_node, lbx, ubx, lbg, ubg)
+            else:
+                self._wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
+        for k in range(grid.at_rest_from, N + 1):
+            rest = self.x_index[k][3:9]
+            lbx[rest], ubx[rest] = 0.0, 0.0
+        p = np.concatenate([x0, P_int.reshape(-1, order="F"), P_node.reshape(-1, order="F")])
+        return p, lbx, ubx, lbg, ubg
+
+    def _force_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
+                    P_node: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                    lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """A point force may be non-zero at a node only if its contact is
+        active on both sides of it; its cone is enforced there."""
+        point = 0
+        for index, slot in enumerate(self.slots):
+            patches = [ph.contact(slot.name) for ph in neighbours]
+            n_points = len(slot.points_local)
+            cone_rows = rows[6 + point:6 + point + n_points]
+            force_index = self.force_index[k][slot.force_offset:slot.force_offset + 3 * n_points]
+            base = 3 * self.point_count + 4 * index
+            if all(patch is not None for patch in patches):
+                patch = patches[0]
+                points = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
+                P_node[3 * point:3 * (point + n_points), k] = (points - reference).reshape(-1)
+                P_node[base:base + 3, k] = patch.normal_world
+                P_node[base + 3, k] = patch.friction_coefficient
+                ubg[cone_rows] = INF
+            else:
+                P_node[base + 2, k] = 1.0
+                lbg[cone_rows], ubg[cone_rows] = -INF, INF
+                lbx[force_index], ubx[force_index] = 0.0, 0.0
+            point += n_points
+
+    def _wrench_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
+                     P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """The node wrench must lie in the CWC of every phase it borders."""
+        null_space: list[np.ndarray] = []
+        for slot_index in range(2):
+            phase = neighbours[min(slot_index, len(neighbours) - 1)]
+            cone = self._phase_cone(phase)
+            P_node[42 * slot_index:42 * slot_index + 42, k] = self._cone_node_parameters(cone, reference)
+            ubg[rows[slot_index]] = INF
+            null_space.append(self._null_rows(cone))
+        nulls = np.vstack(null_space)
+        if len(nulls) and not self.null_row_count:
+            raise PlanError("degenerate_cwc", "the wrench formulation needs a 6D centroidal wrench cone; "
+                            "this phase's contacts span less (use control=forces)", phase=None)
+        if self.null_row_count:
+            _, singular, vt = np.linalg.svd(nulls if len(nulls) else np.zeros((1, 6)))
+            basis = vt[:int(np.sum(singular > 1e-9))]
+            null_matrix = np.zeros((6, 6))
+            null_matrix[:len(basis)] = basis
+            P_node[84:120, k] = null_matrix.reshape(-1, order="F")
+            free = rows[2 + len(basis):]
+            lbg[free], ubg[free] = -INF, INF
+
+    def _cone_node_parameters(self, cone, node_reference: np.ndarray) -> np.ndarray:
+        """(D, M) of ``alpha D.w - ||M w|| >= 0`` for the wrench about ``node_reference``.
+
+        The cone was built about its phase's reference point r_c; a wrench
+        about r_n has torque tau_c = tau_n + (r_n - r_c) x f, a linear map T.
+        """
+        B6, d6, Q6 = cone.padded()
+        shift = node_reference - cone.reference_point
+        transfer = np.eye(6)
+        transfer[3:6, 0:3] = _skew(shift)
+        direction = cone.alpha * (transfer.T @ B6 @ d6)
+        shape = Q6 @ B6.T @ transfer
+        return np.concatenate([direction, shape.reshape(-1, order="F")])
+
+    @staticmethod
+    def _null_rows(cone) -> np.ndarray:
+        basis = cone.basis
+        if basis.shape[1] >= 6:
+            return np.zeros((0, 6))
+        return np.linalg.svd(np.eye(6) - basis @ basis.T)[0][:, :6 - basis.shape[1]].T
+
+    # ------------------------------------------------------------------ solve
+    def initial_guess(self, sequence: ContactSequence, grid: ShootingGrid, x0: np.ndarray) -> np.ndarray:
+        """Paper Sec. V-C: CoM interpolated between the standing positions,
+        at rest on every node, forces compensating gravity."""
+        height = float(x0[2] - standing_com(sequence.phase_at(grid.times[0]), 0.0)[2])
+        guess = np.zeros(self.variable_size)
+        end = standing_com(sequence.phases[-1], height)
+        reference = self.window_reference(sequence, grid)
+        span = max(sequence.duration - grid.times[0], 1e-9)
+        phases = [sequence.phases[i] for i in grid.phase_of_interval]
+        for k, t in enumerate(grid.times):
+            ratio = float(np.clip((t - grid.times[0]) / span, 0.0, 1.0))
+            com = (1 - ratio) * x0[:3] + ratio * end
+            guess[self.x_index[k][:3]] = com
+            guess[self.wrench_index[k]] = np.concatenate([[0.0, 0.0, 1.0], np.cross(com - reference, [0.0, 0.0, 1.0])])
+            if self.force_size:
+                neighbours = [phases[i] for i in (k - 1, k) if 0 <= i < self.intervals]
+                active = [slot for slot in self.slots if all(ph.contact(slot.name) for ph in neighbours)]
+                count = sum(len(slot.points_local) for slot in active)
+                for slot in active:
+                    for j in range(len(slot.points_local)):
+                        guess[self.force_index[k][slot.force_offset + 3 * j + 2]] = 1.0 / count
+        guess[self.next_wrench_index] = guess[self.wrench_index[1:]]
+        return guess
+
+    def solve(self, sequence: ContactSequence, x0: np.ndarray | None = None, t0: float = 0.0,
+              horizon: float | None = None, warm_start: OcpSolution | None = None,
+              grid: ShootingGrid | None = None) -> OcpSolution:
+        """Solve over [t0, t0 + horizon] (default: the whole sequence + 0.2 s at rest).
+
+        Args:
+            sequence: Validated contact sequence.
+            x0: Centroidal state at t0 (c [m], dc [m/s], L/m [m^2/s]); default
+                at rest above the first contacts.
+            t0: Window start, from the sequence start [s].
+            horizon: Window length [s].
+            warm_start: Previous solution, shifted onto the new grid.
+            grid: A ready grid (overrides t0 / horizon).
+        """
+        timings = {}
+        start = time.perf_counter()
+        if x0 is None:
+            x0 = initial_state(sequence, self.robot)
+        x0 = np.asarray(x0, dtype=float)
+        if not np.all(np.isfinite(x0)):
+            raise PlanError("non_finite", f"initial state is not finite: {x0.tolist()}")
+        if grid is None:
+            horizon = sequence.duration + 0.2 - t0 if horizon is None else horizon
+            grid = build_grid(sequence, t0, horizon, self.intervals)
+        p, lbx, ubx, lbg, ubg = self.parameters(sequence, grid, x0)
+        reference = self.window_reference(sequence, grid)
+        if warm_start is not None:
+            guess = self.shift(warm_start, grid, reference)
+            lam = warm_start.dual_g if grid is warm_start.grid else None
+        else:
+            guess = self.initial_guess(sequence, grid, x0)
+            lam = None
+        guess[self.x_index[0]] = x0
+        timings["parameters_s"] = time.perf_counter() - start
+        args = dict(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if lam is not None:
+            args["lam_g0"] = lam
+        solve_start = time.perf_counter()
+        result = self.solver(**args)
+        timings["solver_s"] = time.perf_counter() - solve_start
+        stats = self.solver.stats()
+        primal = np.asarray(result["x"]).ravel()
+        g = np.asarray(result["g"]).ravel()
+        max_gap = float(np.max(np.abs(g[self.gap_rows]))) if len(self.gap_rows) else 0.0
+        terms = np.asarray(self.terms_function(primal, p)).ravel()
+        trajectory = self.trajectory(sequence, grid, primal)
+        nodes = np.hstack([primal[self.wrench_index], primal[self.force_index]])
+        status = str(stats.get("return_status", "unknown"))
+        converged = bool(stats.get("success", False)) and trajectory.is_finite()
+        timings["total_s"] = time.perf_counter() - start
+        return OcpSolution(trajectory, converged, status, int(stats.get("iter_count", -1)),
+                           timings["total_s"], float(result["f"]), dict(zip(self.cost_names, terms.tolist())),
+                           max_gap, grid, primal, np.asarray(result["lam_g"]).ravel(), nodes, reference,
+                           timings)
+
+    def shift(self, previous: OcpSolution, grid: ShootingGrid, reference: np.ndarray) -> np.ndarray:
+        """Previous solution interpolated on a new grid (held after its end);
+        node torques are moved to the new window's reference point."""
+        old = np.hstack([previous.primal[self.x_index], previous.primal[self.wrench_index],
+                         previous.primal[self.force_index]])
+        offset = previous.wrench_reference - reference
+        old[:, STATE_SIZE + 3:STATE_SIZE + 6] += np.cross(offset, old[:, STATE_SIZE:STATE_SIZE + 3])
+        new = np.column_stack([np.interp(grid.times, previous.grid.times, column) for column in old.T])
+        guess = np.zeros(self.variable_size)
+        guess[self.x_index] = new[:, :STATE_SIZE]
+        guess[self.wrench_index] = new[:, STATE_SIZE:STATE_SIZE + 6]
+        guess[self.force_index] = new[:, STATE_SIZE + 6:]
+        guess[self.next_wrench_index] = guess[self.wrench_index[1:]]
+        return guess
+
+    def trajectory(self, sequence: ContactSequence, grid: ShootingGrid, primal: np.ndarray
+                   ) -> CentroidalTrajectory:
+        """Physical (SI) trajectory on the nodes of a solution."""
+        mass = self.robot.mass
+        weight = mass * G0
+        x, wrench = primal[self.x_index], primal[self.wrench_index]
+        reference = self.window_reference(sequence, grid)
+        accelerations = G0 * wrench[:, 0:3] + np.array([0.0, 0.0, -G0])
+        momentum_rates = G0 * (wrench[:, 3:6] + np.cross(reference - x[:, 0:3], wrench[:, 0:3]))
+        if self.settings.control == "forces":
+            nodal = primal[self.force_index]
+            forces = {slot.name: nodal[:, slot.force_offset:slot.force_offset + 3 * len(slot.points_local)]
+                      .reshape(len(grid.times), -1, 3) * weight for slot in self.slots}
+        else:
+            forces = self.distribute_wrenches(sequence, grid, wrench, reference)
+        return CentroidalTrajectory(grid.times.copy(), x[:, :3].copy(), x[:, 3:6].copy(), accelerations,
+                                    x[:, 6:9] * mass, momentum_rates * mass, forces, mass, sequence.plan_id)
+
+    def node_contact_points(self, sequence: ContactSequence, grid: ShootingGrid, k: int
+                            ) -> dict[str, np.ndarray]:
+        """World contact points [m] of the effectors that may push at node k."""
+        phases = [sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals]
+        points = {}
+        for slot in self.slots:
+            patches = [ph.contact(slot.name) for ph in phases]
+            if all(p is not None for p in patches):
+                patch = patches[0]
+                points[slot.name] = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
+        return points
+
+    def distribute_wrenches(self, sequence: ContactSequence, grid: ShootingGrid, wrench: np.ndarray,
+                            reference: np.ndarray) -> dict[str, np.ndarray]:
+        """Point forces [N] reproducing each node's wrench in the exact cones
+        (an SOCP); NaN where no distribution exists."""
+        from ..cwc import force_distribution
+
+        weight = self.robot.mass * G0
+        forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
+        for k in range(len(grid.times)):
+            points = self.node_contact_points(sequence, grid, k)
+            if not points:
+                continue
+            phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
+            stacked = np.vstack(list(points.values()))
+            normals = np.vstack([np.tile(phase_patch.normal_world, (len(points[name]), 1))
+                                 for name in points for phase_patch in [self._patch(sequence, grid, k, name)]])
+            mus = np.concatenate([np.full(len(points[name]), self._patch(sequence, grid, k, name).friction_coefficient)
+                                  for name in points])
+            distribution = force_distribution(wrench[k] * weight, stacked, normals, mus, reference_point=reference)
+            cursor = 0
+            for name, pts in points.items():
+                forces[name][k] = np.nan if distribution is None else distribution[cursor:cursor + len(pts)]
+                cursor += len(pts)
+        return forces
+
+    def _patch(self, sequence: ContactSequence, grid: ShootingGrid, k: int, effector: str):
+        phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
+        return phase.contact(effector) or sequence.phases[grid.phase_of_interval[k - 1]].contact(effector)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -1,0 +1,86 @@
+"""Typed settings of the centroidal OCP."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..exceptions import ConfigError
+from ..robot import CONFIG_DIR
+
+CONTROLS = ("forces", "wrench")
+SOLVERS = ("fatrop", "ipopt")
+
+
+@dataclass(frozen=True)
+class OcpSettings:
+    """Settings of the centroidal OCP (paper eq. 20).
+
+    Attributes:
+        control: ``forces`` (one 3D force per contact point, Lorentz cones)
+            or ``wrench`` (6D centroidal wrench in the quadratic CWC).
+        weight_com_acceleration: w_c in w_c ||ddc||^2 [s^4/m^2 per s].
+        weight_angular_momentum_rate: w_L in w_L ||dL/m||^2 (per unit mass).
+        weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy).
+        weight_force_regularization: Weight of sum ||f_hat||^2 (forces only;
+            it selects one force distribution among the equivalent ones).
+        weight_control_rate: Weight of ||du/dt||^2 in weight units (keeps
+            forces and wrenches smooth).
+        proxy_mode: ``product`` (eq. 12, sum of log-densities) or ``min``.
+        cwc_alpha: Inner scaling of the quadratic CWC (paper used 0.3).
+        cone_smoothing: epsilon of the smooth cones, in weight units: a force
+            satisfies mu f_n >= sqrt(||f_t||^2 + eps^2), inside the cone.
+        intervals_per_second: Shooting intervals per second of motion.
+        min_intervals_per_phase: At least this many intervals per phase.
+        quadrature_nodes: Gauss-Legendre nodes per interval (3 integrates the
+            angular momentum exactly; more only refines the cost integrals).
+        solver: NLP solver (``fatrop`` or ``ipopt``), chosen by
+            tests/benchmarks/bench_ocp.py.
+        max_iterations: Iteration cap of one solve.
+        tolerance: Optimality / constraint tolerance.
+    """
+
+    control: str = "forces"
+    weight_com_acceleration: float = 10.0
+    weight_angular_momentum_rate: float = 10.0
+    weight_proxy: float = 1.0
+    weight_force_regularization: float = 1e-2
+    weight_control_rate: float = 1e-3
+    proxy_mode: str = "product"
+    cwc_alpha: float = 0.3
+    cone_smoothing: float = 1e-2
+    intervals_per_second: float = 10.0
+    min_intervals_per_phase: int = 2
+    quadrature_nodes: int = 3
+    solver: str = "fatrop"
+    max_iterations: int = 200
+    tolerance: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if self.control not in CONTROLS:
+            raise ConfigError("OcpSettings", "control", f"'{self.control}' is not one of {CONTROLS}")
+        if self.solver not in SOLVERS:
+            raise ConfigError("OcpSettings", "solver", f"'{self.solver}' is not one of {SOLVERS}")
+        if self.proxy_mode not in ("product", "min"):
+            raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
+        if not 0.0 < self.cwc_alpha <= 1.0:
+            raise ConfigError("OcpSettings", "cwc_alpha", "must be in (0, 1]")
+
+    def with_(self, **changes: Any) -> "OcpSettings":
+        """Copy with some fields changed."""
+        return replace(self, **changes)
+
+    @classmethod
+    def from_yaml(cls, path: Path | str = CONFIG_DIR / "ocp.yaml", **overrides: Any) -> "OcpSettings":
+        """Settings from a YAML file (unknown keys are an error), then overrides."""
+        path = Path(path)
+        data = yaml.safe_load(path.read_text()) if path.is_file() else {}
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(str(path), ", ".join(sorted(unknown)), "unknown setting")
+        data.update(overrides)
+        return cls(**data)
