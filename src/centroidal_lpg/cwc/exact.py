@@ -1,0 +1,201 @@
+"""The exact centroidal wrench cone: membership, margin, force distribution
+and ray extents as second-order cone programs solved with Clarabel (paper
+Sec. IV-D).
+
+A wrench w is in the exact CWC iff point forces f_k exist with ``G f = w``
+(``rays.wrench_map``) and every f_k in its Coulomb cone
+``||(t1 . f_k, t2 . f_k)|| <= mu_k n_k . f_k``. The cone is invariant to
+positive scaling, so every program is solved for ``w / ||w||`` and the
+tolerances below are relative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+from scipy import sparse
+
+from .rays import SPAN_TOLERANCE, ContactSet, make_contact_set, rotation_contact_to_world, wrench_map
+
+MEMBERSHIP_TOLERANCE = 1e-7
+"""Default slack accepted by ``contains`` (fraction of the unit wrench)."""
+
+SLACK_FLOOR = -1.0
+"""Lower bound on the uniform cone slack t in ``margin`` (keeps it bounded when
+internal forces can grow without limit, e.g. hands pushing on opposite walls)."""
+
+EXTENT_CAP = 1e6
+"""Upper bound on ray extents (relative to ``||w0||``): larger means unbounded."""
+
+
+def _solve(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, cones):
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
+    solver = clarabel.DefaultSolver(sparse.csc_matrix(cost_quadratic), cost_linear,
+                                    sparse.csc_matrix(constraint_matrix), constraint_vector, cones, settings)
+    solution = solver.solve()
+    return solution, solution.status == clarabel.SolverStatus.Solved
+
+
+@dataclass(frozen=True)
+class ForceDistribution:
+    """Result of ``ExactCwc.distribution``.
+
+    Attributes:
+        forces_world: Point forces [N], shape (N, 3), world frame.
+        residual: ``||G f - w||`` [wrench units].
+    """
+
+    forces_world: np.ndarray
+    residual: float
+
+
+class ExactCwc:
+    """Exact CWC of a contact set, with its SOCP data built once.
+
+    Args:
+        contacts: The contact set (``rays.make_contact_set``).
+    """
+
+    def __init__(self, contacts: ContactSet) -> None:
+        self.contacts = contacts
+        self.wrench_map = wrench_map(contacts)
+        left, singular, _ = np.linalg.svd(self.wrench_map, full_matrices=False)
+        self.basis = left[:, singular > SPAN_TOLERANCE * singular[0]]
+        n = contacts.size
+        # SOC rows of contact k: (mu n . f, t1 . f, t2 . f) = cone_rows[3k:3k+3] f.
+        self.cone_rows = np.zeros((3 * n, 3 * n))
+        for k, (normal, mu) in enumerate(zip(contacts.normals_world, contacts.mu)):
+            rotation = rotation_contact_to_world(normal)
+            self.cone_rows[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.vstack([mu * normal, rotation[:, 0], rotation[:, 1]])
+        self.cones = [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(3)] * n
+
+    @classmethod
+    def from_arrays(cls, points_world, normals_world, mu, reference_point=None) -> "ExactCwc":
+        """Build from raw arrays (see ``rays.make_contact_set``)."""
+        return cls(make_contact_set(points_world, normals_world, mu, reference_point))
+
+    def off_span(self, wrench: np.ndarray) -> float:
+        """Relative distance ``||w - P w|| / ||w||`` of w to the span of the contact wrenches."""
+        wrench = np.asarray(wrench, dtype=float)
+        norm = np.linalg.norm(wrench)
+        return 0.0 if norm == 0.0 else float(np.linalg.norm(wrench - self.basis @ (self.basis.T @ wrench)) / norm)
+
+    def margin(self, wrench: np.ndarray) -> float:
+        """Largest uniform slack s with ``||f_t,k|| <= mu_k f_n,k - s`` for all k
+        among distributions of ``w / ||w||`` (capped at ``-SLACK_FLOOR``).
+
+        Returns:
+            s > 0 strictly inside, 0 on the boundary, < 0 outside (down to
+            ``SLACK_FLOOR``), ``-inf`` if w is out of the span of the contacts;
+            1 for ``w = 0`` (the apex is in every cone).
+        """
+        wrench = np.asarray(wrench, dtype=float)
+        norm = np.linalg.norm(wrench)
+        if norm == 0.0:
+            return 1.0
+        if self.off_span(wrench) > SPAN_TOLERANCE ** 0.5:
+            return -np.inf
+        target = self.basis @ (self.basis.T @ wrench) / norm
+        size = 3 * self.contacts.size
+        # x = (f, t); minimise the slack t added to every cone.
+        slack_column = np.zeros((size, 1))
+        slack_column[0::3] = 1.0
+        matrix = np.block([[self.wrench_map, np.zeros((6, 1))],
+                           [-self.cone_rows, -slack_column],
+                           [np.zeros((1, size)), -np.ones((1, 1))]])
+        vector = np.concatenate([target, np.zeros(size), [-SLACK_FLOOR]])
+        cost = np.zeros(size + 1)
+        cost[-1] = 1.0
+        solution, solved = _solve(np.zeros((size + 1, size + 1)), cost, matrix, vector,
+                                  self.cones + [clarabel.NonnegativeConeT(1)])
+        if not solved:
+            return -np.inf
+        return float(-solution.x[-1])
+
+    def contains(self, wrench: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE) -> bool:
+        """Whether a force distribution of ``w`` exists (up to ``tol``, relative)."""
+        return self.margin(wrench) >= -tol
+
+    def distribution(self, wrench: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE) -> ForceDistribution | None:
+        """Minimum-norm force distribution of ``w``, or None if w is outside.
+
+        Args:
+            wrench: Wrench (6,) about the set's reference point.
+            tol: Accepted relative violation of the friction cones.
+        """
+        wrench = np.asarray(wrench, dtype=float)
+        norm = np.linalg.norm(wrench)
+        size = 3 * self.contacts.size
+        if norm == 0.0:
+            return ForceDistribution(np.zeros((self.contacts.size, 3)), 0.0)
+        if self.off_span(wrench) > SPAN_TOLERANCE ** 0.5:
+            return None
+        target = self.basis @ (self.basis.T @ wrench) / norm
+        matrix = np.vstack([self.wrench_map, -self.cone_rows])
+        vector = np.concatenate([target, np.zeros(size)])
+        solution, solved = _solve(np.eye(size), np.zeros(size), matrix, vector, self.cones)
+        if not solved:
+            return None
+        forces = np.asarray(solution.x) * norm
+        cone_values = (self.cone_rows @ forces).reshape(-1, 3)
+        violation = np.linalg.norm(cone_values[:, 1:], axis=1) - cone_values[:, 0]
+        if violation.max() > tol * norm:
+            return None
+        return ForceDistribution(forces.reshape(-1, 3), float(np.linalg.norm(self.wrench_map @ forces - wrench)))
+
+    def ray_extent(self, origin_wrench: np.ndarray, direction_wrench: np.ndarray) -> float:
+        """Largest s with ``w0 + s v`` in the exact CWC (one SOCP).
+
+        Args:
+            origin_wrench: w0 (6,), inside the cone.
+            direction_wrench: v (6,), in the span.
+
+        Returns:
+            s in the units of ``||v||`` relative to w0 (``inf`` if the ray
+            stays in the cone, ``nan`` if w0 is outside).
+        """
+        origin = np.asarray(origin_wrench, dtype=float)
+        direction = np.asarray(direction_wrench, dtype=float)
+        scale = np.linalg.norm(origin)
+        size = 3 * self.contacts.size
+        # x = (f, s): maximise s subject to G f - s v = w0 / |w0|, s <= cap.
+        matrix = np.block([[self.wrench_map, -direction[:, None]],
+                           [-self.cone_rows, np.zeros((size, 1))],
+                           [np.zeros((1, size)), np.ones((1, 1))]])
+        vector = np.concatenate([origin / scale, np.zeros(size), [EXTENT_CAP]])
+        cost = np.zeros(size + 1)
+        cost[-1] = -1.0
+        solution, solved = _solve(np.zeros((size + 1, size + 1)), cost, matrix, vector,
+                                  self.cones + [clarabel.NonnegativeConeT(1)])
+        if not solved:
+            return float("nan")
+        extent = float(solution.x[-1])
+        return float("inf") if extent >= 0.999 * EXTENT_CAP else extent * scale
+
+
+def exact_cwc_contains(wrench, points_world, normals_world, mu, reference_point=None,
+                       tol: float = MEMBERSHIP_TOLERANCE) -> bool:
+    """Whether ``w = (f, tau)`` (about ``reference_point``) is in the exact CWC.
+
+    Args:
+        wrench: Wrench (6,) [N, N m].
+        points_world: Contact points [m], shape (N, 3).
+        normals_world: Contact normals, shape (N, 3).
+        mu: Friction coefficient(s), scalar or (N,).
+        reference_point: Torque reference point [m] (world origin if None).
+        tol: Accepted relative violation.
+    """
+    return ExactCwc.from_arrays(points_world, normals_world, mu, reference_point).contains(wrench, tol)
+
+
+def force_distribution(wrench, points_world, normals_world, mu, reference_point=None,
+                       tol: float = MEMBERSHIP_TOLERANCE) -> np.ndarray | None:
+    """Minimum-norm contact forces [N] (N, 3), world frame, producing ``wrench``
+    within the friction cones, or None if none exists (arguments as
+    ``exact_cwc_contains``)."""
+    result = ExactCwc.from_arrays(points_world, normals_world, mu, reference_point).distribution(wrench, tol)
+    return None if result is None else result.forces_world
