@@ -1,0 +1,166 @@
+"""The whole pipeline in one process with stepped sim time: the bag reads
+back with rosbags and mcap, every public topic has its expected count, one
+plan_id runs through every output, the recorded references satisfy the
+centroidal dynamics, a bad plan mid-run changes nothing and a replacement
+plan takes over at the first tick at or after its stamp."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline_fixtures import SHORT_PLAN, domain_id_for, lpg_msgs  # noqa: F401
+
+pytest.importorskip("centroidal_lpg.mpc", reason="the receding-horizon module (lead's OCP issue) has not landed")
+
+from centroidal_lpg.bag.analysis import dynamics_residuals, summarize_bag  # noqa: E402
+from centroidal_lpg.bag.reader import read_messages, stream_mcap, topics  # noqa: E402
+from centroidal_lpg.robot import load_robot  # noqa: E402
+from centroidal_lpg.run import RunOptions, SteppedPipeline  # noqa: E402
+
+pytestmark = pytest.mark.ros
+RATE = 10.0
+PUBLIC = ["/contact_sequence", "/centroidal_trajectory", "/centroidal_reference", "/lpg/status"]
+IK_TOPICS = ["/joint_states", "/joint_trajectory", "/ik/centroidal_state", "/ik/base_pose"]
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pipeline")
+    plan = folder / "two_steps.yaml"
+    plan.write_text(SHORT_PLAN)
+    options = RunOptions(scenario=str(plan), rate=RATE, horizon=1.5, bag=str(folder / "bag"),
+                         domain_id=domain_id_for(3))
+    with SteppedPipeline(options) as pipeline:
+        sequence = pipeline.submit_scenario(str(plan))
+        assert sequence is not None
+        pipeline.run_plan(progress=False)
+        ik = pipeline.ik
+        ik_steps = (ik.steps - ik.failures) if ik else 0
+        bag = pipeline.close()
+    return bag, sequence, ik_steps
+
+
+def test_bag_reads_back_with_rosbags_and_mcap(recorded):
+    bag, _, _ = recorded
+    by_topic = {t.topic: t.count for t in topics(bag)}
+    for topic in PUBLIC + ["/rosout", "/clock"]:
+        assert by_topic.get(topic, 0) > 0, topic
+    from mcap.reader import make_reader
+
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+    assert {t: counts[t] for t in by_topic} == by_topic
+    streamed = sum(1 for _ in stream_mcap(next(bag.glob("*.mcap"))))
+    assert streamed == sum(by_topic.values())
+
+
+def test_every_public_topic_has_its_expected_count(recorded):
+    bag, sequence, ik_steps = recorded
+    ticks = int(np.floor(sequence.duration * RATE + 1e-9)) + 1
+    by_topic = {t.topic: t.count for t in topics(bag)}
+    assert by_topic["/contact_sequence"] == 1
+    assert by_topic["/centroidal_reference"] == ticks
+    assert by_topic["/centroidal_trajectory"] == ticks
+    statuses = [m for _, m in read_messages(bag, ["/lpg/status"])["/lpg/status"]]
+    assert sum(m.source == "lpg" for m in statuses) == ticks
+    assert sum(m.source == "contact_sequence" for m in statuses) == 1
+    for topic in IK_TOPICS:
+        assert by_topic.get(topic, 0) == ik_steps, topic
+
+
+def test_time_is_injected_receive_times_are_the_tick_times(recorded):
+    bag, _, _ = recorded
+    references = read_messages(bag, ["/centroidal_reference"])["/centroidal_reference"]
+    receive = np.array([t for t, _ in references]) * 1e-9
+    stamps = np.array([stamp_s(m) for _, m in references])
+    assert np.allclose(stamps, np.arange(len(stamps)) / RATE, atol=1e-9)
+    assert np.allclose(receive, stamps, atol=1e-9)
+
+
+def test_one_plan_id_through_every_output(recorded):
+    bag, sequence, _ = recorded
+    data = read_messages(bag, PUBLIC + ["/ik/centroidal_state"])
+    ids = {m.plan_id for topic in PUBLIC + ["/ik/centroidal_state"] for _, m in data.get(topic, [])}
+    assert ids == {sequence.plan_id}
+    assert all(k.plan_id == sequence.plan_id for _, m in data["/centroidal_trajectory"] for k in m.knots)
+    assert all(m.active_plan_id == sequence.plan_id for _, m in data["/lpg/status"])
+
+
+def test_recorded_references_satisfy_the_centroidal_dynamics(recorded):
+    bag, _, _ = recorded
+    references = [m for _, m in read_messages(bag, ["/centroidal_reference"])["/centroidal_reference"]]
+    mass = load_robot("talos").mass
+    residual = dynamics_residuals(references, mass)
+    # m (c'' - g) = sum f, within 0.1 % of the weight
+    assert np.abs(residual).max() < 1e-3 * mass * 9.81
+    for msg in references:
+        assert all(np.isfinite([p.force.x, p.force.y, p.force.z]).all() for c in msg.contacts for p in c.points)
+        assert msg.contacts, "a reference without contacts"
+
+
+def test_horizon_starts_at_the_reference_and_is_finite(recorded):
+    bag, _, _ = recorded
+    data = read_messages(bag, ["/centroidal_reference", "/centroidal_trajectory"])
+    for (_, reference), (_, horizon) in zip(data["/centroidal_reference"], data["/centroidal_trajectory"]):
+        first = horizon.knots[0]
+        assert stamp_s(first) == pytest.approx(stamp_s(reference), abs=1e-9)
+        assert np.allclose([first.com.x, first.com.y, first.com.z],
+                           [reference.com.x, reference.com.y, reference.com.z], atol=1e-9)
+        times = [stamp_s(k) for k in horizon.knots]
+        assert np.all(np.diff(times) > 0)
+        assert all(np.isfinite([k.com.x, k.com.y, k.com.z]).all() for k in horizon.knots)
+
+
+def test_summary_reports_solve_times_and_counts(recorded):
+    bag, sequence, _ = recorded
+    summary = summarize_bag(bag)
+    assert len(summary.solve_times_s) == int(np.floor(sequence.duration * RATE + 1e-9)) + 1
+    assert np.all(summary.solve_times_s > 0)
+    text = summary.format("test")
+    assert "median" in text and str(bag) in text and "/centroidal_reference" in text
+
+
+@pytest.mark.slow
+def test_bad_plan_mid_run_changes_nothing_and_a_new_plan_replaces_the_old(tmp_path):
+    plan = tmp_path / "two_steps.yaml"
+    plan.write_text(SHORT_PLAN)
+    options = RunOptions(scenario=str(plan), rate=RATE, horizon=1.0, bag=str(tmp_path / "bag"),
+                         domain_id=domain_id_for(4))
+    bad = lpg_msgs.ContactPlan(phases=[lpg_msgs.ContactPhase(duration=-1.0)])
+    with SteppedPipeline(options, with_ik=False) as pipeline:
+        first = pipeline.submit_scenario(str(plan))
+        for _ in range(4):
+            pipeline.tick()
+        assert pipeline.contact_sequence.submit(bad) is None
+        for _ in range(2):
+            assert pipeline.tick().plan_id == first.plan_id
+        # replacement: double support in place for 0.6 s, stamped at the current sim time
+        replacement = lpg_msgs.ContactPlan(robot="talos", phases=[lpg_msgs.ContactPhase(duration=0.6, contacts=[
+            lpg_msgs.ContactPatch(effector="left_sole"), lpg_msgs.ContactPatch(effector="right_sole")])])
+        replacement.phases[0].contacts[0].placement.position.y = 0.085
+        replacement.phases[0].contacts[1].placement.position.y = -0.085
+        second = pipeline.contact_sequence.submit(replacement)
+        assert second is not None and second.plan_id == first.plan_id + 1
+        pipeline.settle()
+        switch_time = pipeline.ticks / RATE
+        pipeline.run_plan(progress=False)
+        bag = pipeline.close()
+    data = read_messages(bag, ["/centroidal_reference", "/lpg/status", "/contact_sequence"])
+    ids = [m.plan_id for _, m in data["/centroidal_reference"]]
+    assert ids == [first.plan_id] * 6 + [second.plan_id] * (len(ids) - 6)
+    references = [m for _, m in data["/centroidal_reference"]]
+    assert stamp_s(references[6]) == pytest.approx(switch_time)
+    # the new plan starts from the old reference state: the CoM moves continuously
+    jump = np.linalg.norm([references[6].com.x - references[5].com.x, references[6].com.y - references[5].com.y,
+                           references[6].com.z - references[5].com.z])
+    assert jump < 0.05
+    errors = [m for _, m in data["/lpg/status"] if m.level == lpg_msgs.SolverStatus.ERROR]
+    assert [(m.source, m.error_reason, m.error_phase, m.error_field) for m in errors] == \
+        [("contact_sequence", "bad_duration", 0, "duration")]
+    assert [m.plan_id for _, m in data["/contact_sequence"]] == [first.plan_id, second.plan_id]
