@@ -1,0 +1,55 @@
+# Second-order whole-body IK (src/wb_ik, paper Sec. VI-A).
+#
+# One QP per control step over the joint accelerations a [rad/s^2, m/s^2]:
+#   min  sum_i weight_i * || J_i a + drift_i - desired_i ||^2 + regularization * ||a||^2
+#   s.t. effectors in contact held fixed (equalities), joint position and velocity limits.
+# Each tracking task asks desired = reference_acc + kp * error + kd * velocity_error,
+# kp in [1/s^2], kd in [1/s]. Weights are dimensionless (the task residuals are accelerations).
+qp:
+  eps_abs: 1.0e-7            # ProxQP absolute tolerance on the KKT residuals
+  max_iter: 500
+  regularization: 1.0e-6     # keeps the Hessian definite when tasks leave directions free
+com:                         # PD on c, dc/dt plus the reference d2c/dt2
+  weight: 1000.0
+  kp: 400.0
+  kd: 40.0
+angular_momentum:            # L_c through the centroidal momentum matrix: dL = A_g,ang a + (dA_g v)_ang
+  weight: 0.02             # small: L = 0 with a swinging leg would need violent arm motions
+  kd: 10.0                   # [1/s] on L_ref - L (L is already a velocity)
+trunk:                       # base roll and pitch held upright (yaw is left to the feet and the posture)
+  weight: 10.0
+  kp: 100.0
+  kd: 20.0
+posture:                     # joints pulled to the robot's reference posture: resolves redundancy
+  weight: 0.1
+  kp: 25.0
+  kd: 10.0
+swing:                       # effectors in flight tracking their spline (PD + feed-forward)
+  weight: 1000.0
+  kp: 900.0
+  kd: 60.0
+contact:                     # effectors in contact: J a + dJ v = -kd J v + kp * error (Baumgarte),
+  kp: 2500.0                 # critically damped at 50 rad/s: stiff enough that the integration's
+  kd: 100.0                  # O(dt^2) slip stays ~0.01 mm, and stable for dt up to 10 ms
+limits:
+  position_margin: 0.005     # [rad] kept from each URDF position limit
+  horizon: 0.05              # [s] accelerations must keep q in limits over this horizon too
+  velocity_fraction: 1.0     # of the URDF velocity limit
+swing_shape:
+  clearance: 0.05            # [m] apex above the higher of the two footholds
+  lift_fraction: 0.4         # of the swing time spent on the lift (and on the landing), in (0, 0.5]
+initial_configuration:       # first-order IK that places the first phase's contacts; CoM, trunk
+  max_iterations: 200        # and posture weighted by weight * kp above, so that the result is
+  contact_tolerance: 1.0e-8  # [m, rad]     an equilibrium of the IK at rest
+  com_tolerance: 1.0e-5      # [m]
+  damping: 1.0e-4            # Levenberg-Marquardt weight on ||dq||^2
+feasibility:                 # thresholds of the whole-body feasibility report
+  com_rms_max: 0.01          # [m]
+  contact_drift_max: 0.001   # [m]
+  touchdown_error_max: 0.005 # [m] between the planned and the reached placement
+  torque_ratio_max: 1.0      # |tau| / effort limit
+# The Solo-12 URDF in example-robot-data carries placeholder limits (1000 N m, 1000 rad/s);
+# the ODRI actuator modules give 2.7 N m peak torque (Grimminger et al., RA-L 2020).
+robots:
+  solo12:
+    effort_limit: 2.7        # [N m], every actuated joint

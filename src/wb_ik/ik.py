@@ -1,0 +1,470 @@
+"""Second-order whole-body IK on Pinocchio + ProxSuite (paper Sec. VI-A).
+
+Each control step solves one dense QP over the generalised acceleration a:
+
+    min_a  sum_i w_i || J_i a + drift_i - desired_i ||^2 + w_post || a_j - desired_j ||^2 + eps ||a||^2
+    s.t.   J_c a + drift_c = -kd J_c v + kp e_c        every effector in contact
+           l <= a_j <= u                                joint position and velocity limits
+
+with tasks for the CoM, the angular momentum (centroidal momentum matrix),
+the base's roll and pitch, the swinging effectors and the posture. The
+state is then integrated at constant acceleration over the step:
+``q+ = q (+) (v + a dt / 2) dt``, ``v+ = v + a dt``.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from proxsuite import proxqp
+
+from centroidal_lpg.contacts import ContactPatch, ContactSequence
+from centroidal_lpg.robot import RobotModel
+from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
+
+from .exceptions import IkError
+from .feasibility import UNBOUNDED, FeasibilityReport, JointLimits, feasibility_report
+from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, placement_error,
+                         update_kinematics, upright_error)
+from .settings import IkSettings
+from .swing import ContactInterval, ContactSchedule, SwingTrajectory, swing_trajectory
+
+ROOT_FRAME = "root_joint"
+"""Frame of the free-flyer joint (the base)."""
+
+
+@dataclass(frozen=True)
+class IkStep:
+    """Outcome of one control step.
+
+    Attributes:
+        time: Time of ``q`` and ``v``, ``time_s + dt`` [s].
+        q: Configuration at the end of the step, shape (nq,).
+        v: Velocity at the end of the step, shape (nv,).
+        a: Acceleration applied during the step, shape (nv,).
+        ok: The QP was solved to tolerance.
+        status: ProxQP status name.
+        residuals: Norm of each task's residual ``J a + drift - desired``
+            [m/s^2, rad/s^2, N m] by task name (``com``, ``angular_momentum``,
+            ``trunk``, ``posture``, ``swing:<effector>``, ``contact:<effector>``).
+        solve_time_s: Wall time of the step [s].
+    """
+
+    time: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    ok: bool
+    status: str
+    residuals: dict[str, float]
+    solve_time_s: float
+
+
+@dataclass(frozen=True)
+class IkResult:
+    """A whole motion on a fixed time step.
+
+    Attributes:
+        times: Sample times [s], shape (N,).
+        q: Configurations, shape (N, nq).
+        v: Velocities, shape (N, nv).
+        a: Accelerations applied from each sample to the next, shape (N, nv).
+        com: CoM of each configuration [m], shape (N, 3).
+        ok: Per step, the QP was solved, shape (N,).
+        report: Whole-body feasibility of the plan.
+    """
+
+    times: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    com: np.ndarray
+    ok: np.ndarray
+    report: FeasibilityReport
+
+
+@dataclass(frozen=True)
+class _Effector:
+    name: str
+    frame_id: int
+    dim: int  # 6 for planar soles (position and orientation), 3 for point contacts
+
+
+class WholeBodyIk:
+    """Acceleration-level whole-body IK tracking a centroidal plan.
+
+    Args:
+        robot_model: From :func:`centroidal_lpg.robot.load_robot`.
+        settings: Weights, gains and limits; default ``config/ik.yaml``.
+    """
+
+    def __init__(self, robot_model: RobotModel, settings: IkSettings | None = None) -> None:
+        self.robot = robot_model
+        self.settings = settings if settings is not None else IkSettings.from_yaml()
+        self.model = robot_model.model
+        self.data = self.model.createData()
+        if self.model.joints[1].shortname() != "JointModelFreeFlyer":
+            raise IkError("bad_input", "the model needs a free-flyer root joint")
+        nv = self.model.nv
+        self.limits = JointLimits.from_model(self.model, self.settings.robots.get(robot_model.config.name))
+        self._effectors = [
+            _Effector(name, robot_model.frame_ids[name], 6 if config.kind == "planar" else 3)
+            for name, config in robot_model.config.effectors.items()]
+        self._root_frame = self.model.getFrameId(ROOT_FRAME)
+        # The SRDF posture may sit on a limit (TALOS's grippers): move it inside the margins.
+        self.q_posture = np.array(robot_model.q_reference, dtype=float)
+        low, high = self.limits.inner_bounds(self.settings.limits.position_margin)
+        limited = self.limits.q_index >= 0
+        self.q_posture[self.limits.q_index[limited]] = np.clip(
+            self.q_posture[self.limits.q_index[limited]], low[limited], high[limited])
+        max_rows = 3 + 3 + 2 + sum(e.dim for e in self._effectors)
+        self._cost_rows = np.zeros((max_rows, nv))
+        self._cost_targets = np.zeros(max_rows)
+        self._eq_rows = np.zeros((sum(e.dim for e in self._effectors), nv))
+        self._eq_targets = np.zeros(len(self._eq_rows))
+        n_in = len(self.limits.v_index)
+        self._limit_rows = np.zeros((n_in, nv))
+        self._limit_rows[np.arange(n_in), self.limits.v_index] = 1.0
+        self._identity = np.eye(nv)
+        self._qps: dict[int, proxqp.dense.QP] = {}
+        self.q = self.q_posture.copy()
+        self.v = np.zeros(nv)
+        self._schedule: ContactSchedule | None = None
+        self._anchors: dict[tuple[str, float], pin.SE3] = {}
+        self._swings: dict[tuple[str, float], SwingTrajectory] = {}
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q0: np.ndarray, v0: np.ndarray | None = None) -> None:
+        """Start from (q0, v0) and forget every anchored contact and swing.
+
+        Args:
+            q0: Configuration, shape (nq,).
+            v0: Velocity, shape (nv,); zero by default.
+        """
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (self.model.nq,):
+            raise IkError("bad_input", f"q0 has shape {q0.shape}, expected ({self.model.nq},)")
+        self.q = q0.copy()
+        self.v = np.zeros(self.model.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
+        self._anchors.clear()
+        self._swings.clear()
+
+    def schedule(self, sequence: ContactSequence) -> ContactSchedule:
+        """Contact schedule of ``sequence`` (cached while it is the same object)."""
+        if self._schedule is None or self._schedule.sequence is not sequence:
+            self._schedule = ContactSchedule(sequence)
+        return self._schedule
+
+    # --------------------------------------------------------------- one step
+    def step(self, time_s: float, reference: CentroidalState, sequence: ContactSequence,
+             dt: float) -> IkStep:
+        """Solve one QP at ``time_s`` and integrate the state over ``dt``.
+
+        Args:
+            time_s: Time of the current state in the sequence [s].
+            reference: Centroidal reference at ``time_s``.
+            sequence: Contact sequence (which effectors hold, which swing).
+            dt: Control period [s]; 0 computes the acceleration without
+                integrating (the state stays at ``time_s``).
+
+        Returns:
+            The state at ``time_s + dt`` and the acceleration used at ``time_s``.
+        """
+        started = _time.perf_counter()
+        settings = self.settings
+        model, data, q, v = self.model, self.data, self.q, self.v
+        schedule = self.schedule(sequence)
+        update_kinematics(model, data, q, v)
+
+        rows = self._cost_rows
+        targets = self._cost_targets
+        blocks: list[tuple[str, int, int, float]] = []  # name, first row, rows, sqrt(weight)
+        count = 0
+
+        def add_cost(name: str, weight: float, jacobian: np.ndarray, desired_minus_drift: np.ndarray) -> None:
+            nonlocal count
+            if weight <= 0:
+                return
+            size = len(desired_minus_drift)
+            root = float(np.sqrt(weight))
+            rows[count:count + size] = root * jacobian
+            targets[count:count + size] = root * desired_minus_drift
+            blocks.append((name, count, size, root))
+            count += size
+
+        gains = settings.com
+        com = com_task(data, v)
+        desired = reference.com_acceleration + gains.kp * (reference.com - data.com[0]) \
+            + gains.kd * (reference.com_velocity - com.rate)
+        add_cost("com", gains.weight, com.jacobian, desired - com.drift)
+
+        gains = settings.angular_momentum
+        if gains.weight > 0:  # skip the momentum matrix products when the task is off
+            momentum = angular_momentum_task(data, v)
+            desired = reference.angular_momentum_rate + gains.kd * (reference.angular_momentum - momentum.rate)
+            add_cost("angular_momentum", gains.weight, momentum.jacobian, desired - momentum.drift)
+
+        gains = settings.trunk
+        if gains.weight > 0:
+            base = frame_task(model, data, self._root_frame)
+            error = upright_error(data.oMf[self._root_frame].rotation)
+            desired = gains.kp * error - gains.kd * base.rate[3:5]
+            add_cost("trunk", gains.weight, base.jacobian[3:5], desired - base.drift[3:5])
+
+        n_eq = 0
+        eq_blocks: list[tuple[str, int, int]] = []
+        shape = settings.swing_shape
+        gains = settings.swing
+        for effector in self._effectors:
+            interval = schedule.active(effector.name, time_s)
+            if interval is None:
+                continue
+            placement = data.oMf[effector.frame_id]
+            terms = frame_task(model, data, effector.frame_id)
+            dim = effector.dim
+            if isinstance(interval, ContactInterval):
+                key = (effector.name, interval.t_start)
+                anchor = self._anchors.get(key)
+                if anchor is None:  # touch-down: hold the effector where it landed
+                    anchor = self._anchors[key] = placement.copy()
+                error = placement_error(anchor.translation, anchor.rotation, placement)
+                contact = settings.contact
+                self._eq_rows[n_eq:n_eq + dim] = terms.jacobian[:dim]
+                self._eq_targets[n_eq:n_eq + dim] = (contact.kp * error - contact.kd * terms.rate
+                                                     - terms.drift)[:dim]
+                eq_blocks.append((f"contact:{effector.name}", n_eq, dim))
+                n_eq += dim
+                continue
+            key = (effector.name, interval.t_start)
+            swing = self._swings.get(key)
+            if swing is None:
+                swing = self._swings[key] = swing_trajectory(interval, placement.homogeneous,
+                                                             shape.clearance, shape.lift_fraction)
+            sample = swing.sample(time_s)
+            velocity = np.concatenate([sample.velocity, sample.angular_velocity])
+            if dt > 0:
+                # Feed-forward = mean reference acceleration over the step, so that the velocity
+                # after it is exact: the landing law's jerk is too high for a zero-order hold.
+                following = swing.sample(time_s + dt)
+                feedforward = (np.concatenate([following.velocity, following.angular_velocity]) - velocity) / dt
+            else:
+                feedforward = np.concatenate([sample.acceleration, sample.angular_acceleration])
+            error = placement_error(sample.position, sample.rotation, placement)
+            desired = feedforward + gains.kp * error + gains.kd * (velocity - terms.rate)
+            add_cost(f"swing:{effector.name}", gains.weight, terms.jacobian[:dim],
+                     (desired - terms.drift)[:dim])
+
+        active_rows = rows[:count]
+        hessian = active_rows.T @ active_rows
+        gradient = -(active_rows.T @ targets[:count])
+        hessian += settings.qp.regularization * self._identity
+        gains = settings.posture
+        posture_desired = gains.kp * pin.difference(model, q, self.q_posture)[6:] - gains.kd * v[6:]
+        hessian[6:, 6:] += gains.weight * self._identity[6:, 6:]
+        gradient[6:] -= gains.weight * posture_desired
+
+        # dt = 0 evaluates the step without moving; the bounds then use the horizon alone.
+        lower, upper = self.limits.acceleration_bounds(q, v, dt if dt > 0 else settings.limits.horizon,
+                                                       settings.limits)
+        a, status = self._solve(hessian, gradient, n_eq, lower, upper)
+        ok = status == proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(a)))
+        if not np.all(np.isfinite(a)):
+            a = -v / max(dt, settings.limits.horizon)  # brake rather than integrate garbage
+
+        residuals: dict[str, float] = {}
+        for name, start, size, root in blocks:
+            residuals[name] = float(np.linalg.norm(rows[start:start + size] @ a
+                                                   - targets[start:start + size])) / root
+        residuals["posture"] = float(np.linalg.norm(a[6:] - posture_desired))
+        for name, start, size in eq_blocks:
+            residuals[name] = float(np.linalg.norm(self._eq_rows[start:start + size] @ a
+                                                   - self._eq_targets[start:start + size]))
+
+        if dt > 0:
+            self.q = pin.integrate(model, q, (v + 0.5 * dt * a) * dt)
+            self.v = v + dt * a
+        return IkStep(time_s + max(dt, 0.0), self.q, self.v, a, ok, status.name, residuals,
+                      _time.perf_counter() - started)
+
+    def _solve(self, hessian: np.ndarray, gradient: np.ndarray, n_eq: int,
+               lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, proxqp.QPSolverOutput]:
+        """Solve with the preallocated QP of this number of equalities,
+        warm-started from its previous solution."""
+        qp = self._qps.get(n_eq)
+        eq_rows = self._eq_rows[:n_eq] if n_eq else None
+        eq_targets = self._eq_targets[:n_eq] if n_eq else None
+        if qp is None:
+            qp = proxqp.dense.QP(self.model.nv, n_eq, len(lower))
+            qp.settings.eps_abs = self.settings.qp.eps_abs
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.settings.qp.max_iter
+            qp.settings.verbose = False
+            qp.init(hessian, gradient, eq_rows, eq_targets, self._limit_rows, lower, upper)
+            qp.solve()
+            # ProxSuite 0.8 crashes when warm-starting a QP that never ran, so switch after the first solve.
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._qps[n_eq] = qp
+        else:
+            qp.update(H=hessian, g=gradient, A=eq_rows, b=eq_targets, l=lower, u=upper)
+            qp.solve()
+        return qp.results.x.copy(), qp.results.info.status
+
+    # ------------------------------------------------------- initial posture
+    def initial_configuration(self, sequence: ContactSequence,
+                              com_world: np.ndarray | None = None) -> np.ndarray:
+        """Reference posture with the first phase's contacts in place.
+
+        A damped Gauss-Newton IK (one small QP per iteration, joint limits as
+        bounds): the first phase's contacts are equality constraints, the CoM
+        is pulled to ``com_world``, the base kept upright and the joints near
+        the reference posture.
+
+        Args:
+            sequence: The contact sequence.
+            com_world: CoM to reach [m], shape (3,); default above the
+                centroid of the first contacts, at the reference posture's
+                height above its own contact effectors.
+
+        Returns:
+            Configuration, shape (nq,).
+
+        Raises:
+            IkError: The contacts or the CoM cannot be reached.
+        """
+        settings = self.settings.initial_configuration
+        model, data = self.model, self.data
+        phase = sequence.phases[0]
+        effectors = {e.name: e for e in self._effectors}
+        contacts = [(effectors[patch.effector], patch) for patch in phase.contacts]
+        q = self._placed_reference(contacts)
+        if com_world is None:
+            com_world = self._default_com(contacts)
+        com_target = np.asarray(com_world, dtype=float)
+        nv = model.nv
+        n_eq = sum(effector.dim for effector, _ in contacts)
+        limited = self.limits.q_index >= 0
+        low, high = self.limits.inner_bounds(self.settings.limits.position_margin)
+        qp = proxqp.dense.QP(nv, n_eq, len(self.limits.v_index))
+        qp.settings.eps_abs = 1e-10
+        qp.settings.eps_rel = 0.0
+        qp.settings.verbose = False
+        contact_error = com_error = np.inf
+        for iteration in range(settings.max_iterations):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            com = pin.centerOfMass(model, data, q, False)
+            jacobian_com = pin.jacobianCenterOfMass(model, data, q, False)
+            eq_rows = np.zeros((n_eq, nv))
+            eq_targets = np.zeros(n_eq)
+            row = 0
+            for effector, patch in contacts:
+                error = placement_error(patch.position_world, np.asarray(patch.rotation_world),
+                                        data.oMf[effector.frame_id])[:effector.dim]
+                eq_rows[row:row + effector.dim] = pin.getFrameJacobian(
+                    model, data, effector.frame_id, LOCAL_WORLD_ALIGNED)[:effector.dim]
+                eq_targets[row:row + effector.dim] = error
+                row += effector.dim
+            contact_error = float(np.abs(eq_targets).max()) if n_eq else 0.0
+            com_error = float(np.linalg.norm(com_target - com))
+            base_jacobian = pin.getFrameJacobian(model, data, self._root_frame, LOCAL_WORLD_ALIGNED)[3:5]
+            upright = upright_error(data.oMf[self._root_frame].rotation)
+            posture = pin.difference(model, q, self.q_posture)
+            hessian = settings.damping * np.eye(nv)
+            gradient = np.zeros(nv)
+            for gains, rows, target in ((self.settings.com, jacobian_com, com_target - com),
+                                        (self.settings.trunk, base_jacobian, upright)):
+                hessian += gains.weight * gains.kp * rows.T @ rows
+                gradient -= gains.weight * gains.kp * rows.T @ target
+            posture_weight = self.settings.posture.weight * self.settings.posture.kp
+            hessian[6:, 6:] += posture_weight * np.eye(nv - 6)
+            gradient[6:] -= posture_weight * posture[6:]
+            positions = self.limits.positions(q)
+            lower = np.where(limited, low - positions, -UNBOUNDED)
+            upper = np.where(limited, high - positions, UNBOUNDED)
+            qp.init(hessian, gradient, eq_rows if n_eq else None, eq_targets if n_eq else None,
+                    self._limit_rows, lower, upper)
+            qp.solve()
+            step = qp.results.x
+            if not np.all(np.isfinite(step)):
+                raise IkError("qp_failed", f"initial configuration QP: {qp.results.info.status.name}")
+            if contact_error < settings.contact_tolerance and com_error < settings.com_tolerance \
+                    and np.abs(step).max() < settings.contact_tolerance:
+                return q
+            q = pin.integrate(model, q, step)
+        if contact_error >= settings.contact_tolerance:
+            raise IkError("unreachable_contact",
+                          f"first-phase contacts missed by {contact_error:.2e} after "
+                          f"{settings.max_iterations} iterations", contact_error)
+        if com_error >= settings.com_tolerance:
+            raise IkError("unreachable_com", f"CoM target {com_target.round(4).tolist()} missed by "
+                          f"{com_error * 1e3:.2f} mm with the contacts held", com_error)
+        return q
+
+    def _placed_reference(self, contacts: list[tuple[_Effector, ContactPatch]]) -> np.ndarray:
+        """Reference posture moved (base translation and yaw) so that its
+        contact effectors' centroid and mean heading match the patches'."""
+        q = self.q_posture.copy()
+        robot_points = np.array([self.robot.transform_effector_to_world(q, e.name)[:3, 3]
+                                 for e, _ in contacts])
+        patch_points = np.array([patch.position_world for _, patch in contacts])
+        planar = [np.asarray(patch.rotation_world) for effector, patch in contacts if effector.dim == 6]
+        yaw = float(np.arctan2(sum(r[1, 0] for r in planar), sum(r[0, 0] for r in planar))) if planar else 0.0
+        rotation = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
+        base = pin.XYZQUATToSE3(q[:7])
+        centroid_robot = robot_points.mean(axis=0)
+        new_base = pin.SE3(rotation @ base.rotation,
+                           rotation @ (base.translation - centroid_robot) + patch_points.mean(axis=0))
+        q[:7] = pin.SE3ToXYZQUAT(new_base)
+        return q
+
+    def _default_com(self, contacts: list[tuple[_Effector, ContactPatch]]) -> np.ndarray:
+        """Above the centroid of the contacts, at the reference posture's
+        CoM height above the same effectors."""
+        q = self.q_posture
+        reference_height = self.robot.com(q)[2] - np.mean(
+            [self.robot.transform_effector_to_world(q, e.name)[2, 3] for e, _ in contacts])
+        centroid = np.mean([patch.position_world for _, patch in contacts], axis=0)
+        return centroid + np.array([0.0, 0.0, reference_height])
+
+    # ---------------------------------------------------------- whole motion
+    def track(self, sequence: ContactSequence, trajectory: CentroidalTrajectory, dt: float = 0.005,
+              progress: bool = False) -> IkResult:
+        """Track a whole centroidal trajectory from its first knot to its last.
+
+        Starts at rest from :meth:`initial_configuration` with the
+        trajectory's initial CoM, then calls :meth:`step` every ``dt``.
+
+        Args:
+            sequence: Contact sequence the trajectory was planned for.
+            trajectory: Centroidal reference (absolute sequence times).
+            dt: Control period [s].
+            progress: Show a progress bar.
+
+        Returns:
+            The motion and its feasibility report.
+        """
+        if dt <= 0:
+            raise IkError("bad_input", f"dt must be > 0, got {dt}")
+        q0 = self.initial_configuration(sequence, trajectory.com[0])
+        self.reset(q0)
+        count = int(np.floor(trajectory.duration / dt + 1e-9)) + 1
+        times = trajectory.times[0] + dt * np.arange(count)
+        q = np.zeros((count, self.model.nq))
+        v = np.zeros((count, self.model.nv))
+        a = np.zeros((count, self.model.nv))
+        ok = np.zeros(count, dtype=bool)
+        samples = range(count)
+        if progress:
+            from tqdm import tqdm
+
+            samples = tqdm(samples, desc="ik", unit="step")
+        for k in samples:
+            q[k], v[k] = self.q, self.v
+            result = self.step(float(times[k]), trajectory.state_at(float(times[k])), sequence, dt)
+            a[k], ok[k] = result.a, result.ok
+        report, com = feasibility_report(self.robot, self.limits, self.settings.feasibility,
+                                         self.schedule(sequence), trajectory, times, q, v, a, ok)
+        return IkResult(times, q, v, a, com, ok, report)

@@ -1,0 +1,92 @@
+"""Task Jacobians and drift terms of the second-order IK.
+
+Every task is linear in the generalised acceleration ``a``:
+``task_acceleration = J a + drift`` where ``drift = dJ/dt v`` is what the task
+accelerates with ``a = 0``. Call :func:`update_kinematics` once per control
+step, then read the tasks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class TaskTerms:
+    """A task's current value, rate, Jacobian and drift (world frame).
+
+    Attributes:
+        jacobian: d(rate)/dv, shape (m, nv).
+        drift: Task acceleration at a = 0, shape (m,).
+        rate: Task velocity (or momentum) J v, shape (m,).
+    """
+
+    jacobian: np.ndarray
+    drift: np.ndarray
+    rate: np.ndarray
+
+
+def update_kinematics(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> None:
+    """Everything the tasks read, for the state (q, v) and a = 0.
+
+    Computes the centroidal momentum matrix and its time variation, the
+    placements, velocities and zero-acceleration accelerations of every
+    joint and frame, the joint Jacobians, the CoM with its velocity and
+    drift, and the CoM Jacobian.
+    """
+    pin.computeCentroidalMapTimeVariation(model, data, q, v)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.computeJointJacobians(model, data)
+    pin.updateFramePlacements(model, data)
+    pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+    pin.jacobianCenterOfMass(model, data, True)
+
+
+def com_task(data: pin.Data, v: np.ndarray) -> TaskTerms:
+    """CoM: ``d2c/dt2 = J_com a + drift`` (pin.jacobianCenterOfMass, and
+    pin.centerOfMass evaluated at (q, v, 0))."""
+    return TaskTerms(data.Jcom, data.acom[0], data.vcom[0])
+
+
+def angular_momentum_task(data: pin.Data, v: np.ndarray) -> TaskTerms:
+    """Angular momentum about the CoM through the centroidal momentum
+    matrix: ``dL/dt = A_g,ang a + (dA_g/dt v)_ang``, ``L = A_g,ang v``."""
+    ag = data.Ag[3:]
+    return TaskTerms(ag, data.dAg[3:] @ v, ag @ v)
+
+
+def frame_task(model: pin.Model, data: pin.Data, frame_id: int) -> TaskTerms:
+    """Frame origin linear and angular motion in the world axes:
+    ``[d2p/dt2; dw/dt] = J a + drift`` (classical, not spatial, linear
+    acceleration, so it is the second derivative of the origin)."""
+    jacobian = pin.getFrameJacobian(model, data, frame_id, LOCAL_WORLD_ALIGNED)
+    drift = pin.getFrameClassicalAcceleration(model, data, frame_id, LOCAL_WORLD_ALIGNED).vector
+    rate = pin.getFrameVelocity(model, data, frame_id, LOCAL_WORLD_ALIGNED).vector
+    return TaskTerms(jacobian, drift, rate)
+
+
+def placement_error(position_target: np.ndarray, rotation_target: np.ndarray,
+                    placement: pin.SE3) -> np.ndarray:
+    """Error [p_target - p; log3(R_target R^T)] in the world axes [m, rad],
+    shape (6,): the velocity that, held for 1 s, closes it to first order."""
+    error = np.empty(6)
+    error[:3] = position_target - placement.translation
+    error[3:] = pin.log3(rotation_target @ placement.rotation.T)
+    return error
+
+
+def upright_error(rotation: np.ndarray) -> np.ndarray:
+    """Rotation vector (world axes, x and y only) that turns the frame's z
+    axis onto the world's z [rad], shape (2,); yaw has no error."""
+    z_axis = rotation[:, 2]
+    axis = np.array([z_axis[1], -z_axis[0]])  # (z_axis x e_z)[:2]
+    sine = float(np.hypot(axis[0], axis[1]))
+    if sine < 1e-12:
+        return np.zeros(2) if z_axis[2] > 0 else np.array([np.pi, 0.0])
+    angle = float(np.arctan2(sine, z_axis[2]))
+    return axis * (angle / sine)

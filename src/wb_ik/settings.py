@@ -1,0 +1,240 @@
+"""Typed settings of the whole-body IK, read from ``config/ik.yaml``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from centroidal_lpg.exceptions import ConfigError
+from centroidal_lpg.robot import CONFIG_DIR
+
+DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
+"""The repository's ``config/ik.yaml``."""
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """Weight and PD gains of a tracking task.
+
+    Attributes:
+        weight: Cost weight of the task residual [-].
+        kp: Proportional gain on the position error [1/s^2].
+        kd: Derivative gain on the velocity error [1/s].
+    """
+
+    weight: float = 1.0
+    kp: float = 0.0
+    kd: float = 0.0
+
+
+@dataclass(frozen=True)
+class ContactGains:
+    """Baumgarte stabilisation of the contact constraints.
+
+    Attributes:
+        kp: Gain on the drift from the anchored placement [1/s^2].
+        kd: Gain on the effector velocity [1/s].
+    """
+
+    kp: float = 2500.0
+    kd: float = 100.0
+
+
+@dataclass(frozen=True)
+class QpSettings:
+    """ProxQP settings.
+
+    Attributes:
+        eps_abs: Absolute tolerance on the KKT residuals.
+        max_iter: Iteration limit.
+        regularization: Weight of ||a||^2 in the cost [-].
+    """
+
+    eps_abs: float = 1e-7
+    max_iter: int = 500
+    regularization: float = 1e-6
+
+
+@dataclass(frozen=True)
+class LimitSettings:
+    """How URDF limits become acceleration bounds.
+
+    Attributes:
+        position_margin: Distance kept from every position limit [rad].
+        horizon: The bounds keep q within limits over one step and over this
+            horizon at constant acceleration [s].
+        velocity_fraction: Fraction of the URDF velocity limit allowed [-].
+    """
+
+    position_margin: float = 0.005
+    horizon: float = 0.05
+    velocity_fraction: float = 1.0
+
+
+@dataclass(frozen=True)
+class SwingShape:
+    """Shape of the swing trajectories (see :mod:`wb_ik.swing`).
+
+    Attributes:
+        clearance: Apex height above the higher foothold [m].
+        lift_fraction: Share of the swing time spent lifting off and, again,
+            landing, in (0, 0.5] [-].
+    """
+
+    clearance: float = 0.05
+    lift_fraction: float = 0.4
+
+
+@dataclass(frozen=True)
+class InitialSettings:
+    """First-order IK of :meth:`WholeBodyIk.initial_configuration`.
+
+    Attributes:
+        max_iterations: Gauss-Newton iterations at most.
+        contact_tolerance: Contact placement error accepted [m, rad].
+        com_tolerance: CoM error accepted [m].
+        damping: Levenberg-Marquardt weight on ||dq||^2 [-].
+
+    The CoM, upright-base and posture errors are weighted by ``weight * kp``
+    of the IK's own tasks, so the result is an equilibrium of the IK at rest.
+    """
+
+    max_iterations: int = 200
+    contact_tolerance: float = 1e-8
+    com_tolerance: float = 1e-5
+    damping: float = 1e-4
+
+
+@dataclass(frozen=True)
+class FeasibilityThresholds:
+    """Thresholds of :class:`wb_ik.FeasibilityReport` ``success``.
+
+    Attributes:
+        com_rms_max: Largest CoM tracking RMS error [m].
+        contact_drift_max: Largest slide of a contact point [m].
+        touchdown_error_max: Largest distance between a planned contact
+            and where the effector landed [m].
+        torque_ratio_max: Largest |tau| / effort limit [-].
+    """
+
+    com_rms_max: float = 0.01
+    contact_drift_max: float = 0.001
+    touchdown_error_max: float = 0.005
+    torque_ratio_max: float = 1.0
+
+
+@dataclass(frozen=True)
+class RobotLimitOverride:
+    """Replacement of URDF limits that the URDF gets wrong.
+
+    Attributes:
+        effort_limit: Effort limit of every actuated joint [N m], or None.
+        velocity_limit: Velocity limit of every actuated joint [rad/s], or None.
+    """
+
+    effort_limit: float | None = None
+    velocity_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class IkSettings:
+    """Everything the whole-body IK reads from ``config/ik.yaml``."""
+
+    qp: QpSettings = field(default_factory=QpSettings)
+    com: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 400.0, 40.0))
+    angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(0.02, 0.0, 10.0))
+    trunk: TaskGains = field(default_factory=lambda: TaskGains(10.0, 100.0, 20.0))
+    posture: TaskGains = field(default_factory=lambda: TaskGains(0.1, 25.0, 10.0))
+    swing: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 900.0, 60.0))
+    contact: ContactGains = field(default_factory=ContactGains)
+    limits: LimitSettings = field(default_factory=LimitSettings)
+    swing_shape: SwingShape = field(default_factory=SwingShape)
+    initial_configuration: InitialSettings = field(default_factory=InitialSettings)
+    feasibility: FeasibilityThresholds = field(default_factory=FeasibilityThresholds)
+    robots: dict[str, RobotLimitOverride] = field(default_factory=dict)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path = DEFAULT_PATH) -> "IkSettings":
+        """Read and validate the settings file.
+
+        Args:
+            path: YAML file; default ``config/ik.yaml``.
+
+        Raises:
+            ConfigError: Missing file, unknown key or invalid value.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(str(path), "file", "no such file")
+        return cls.from_dict(yaml.safe_load(path.read_text()) or {}, str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "IkSettings":
+        """Settings from the parsed YAML; omitted sections keep defaults.
+
+        Raises:
+            ConfigError: Unknown key or invalid value.
+        """
+        defaults = cls()
+        sections: dict[str, Any] = {}
+        for item in fields(cls):
+            if item.name == "robots" or item.name not in data:
+                continue
+            sections[item.name] = _section(type(getattr(defaults, item.name)), data[item.name],
+                                           item.name, source)
+        unknown = set(data) - {item.name for item in fields(cls)}
+        if unknown:
+            raise ConfigError(source, ", ".join(sorted(unknown)), "unknown section")
+        robots = {name: _section(RobotLimitOverride, value, f"robots.{name}", source)
+                  for name, value in (data.get("robots") or {}).items()}
+        settings = cls(**sections, robots=robots)
+        settings.validate(source)
+        return settings
+
+    def validate(self, source: str = "<settings>") -> None:
+        """Check ranges.
+
+        Raises:
+            ConfigError: The first invalid value.
+        """
+        for name in ("com", "angular_momentum", "trunk", "posture", "swing"):
+            gains: TaskGains = getattr(self, name)
+            if min(gains.weight, gains.kp, gains.kd) < 0:
+                raise ConfigError(source, name, "weight, kp and kd must be >= 0")
+        if min(self.contact.kp, self.contact.kd) < 0:
+            raise ConfigError(source, "contact", "kp and kd must be >= 0")
+        if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0:
+            raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0")
+        if self.limits.position_margin < 0 or self.limits.horizon <= 0 \
+                or not 0 < self.limits.velocity_fraction <= 1:
+            raise ConfigError(source, "limits",
+                              "position_margin >= 0, horizon > 0, velocity_fraction in (0, 1]")
+        if self.swing_shape.clearance < 0 or not 0 < self.swing_shape.lift_fraction <= 0.5:
+            raise ConfigError(source, "swing_shape", "clearance >= 0, lift_fraction in (0, 0.5]")
+        init = self.initial_configuration
+        if init.max_iterations < 1 or min(init.contact_tolerance, init.com_tolerance, init.damping) <= 0:
+            raise ConfigError(source, "initial_configuration",
+                              "max_iterations >= 1; tolerances and damping > 0")
+        for name, override in self.robots.items():
+            for value in (override.effort_limit, override.velocity_limit):
+                if value is not None and value <= 0:
+                    raise ConfigError(source, f"robots.{name}", "limits must be > 0")
+
+
+def _section(kind: type, data: Any, name: str, source: str):
+    if not isinstance(data, dict):
+        raise ConfigError(source, name, "must be a mapping")
+    known = {item.name: item.type for item in fields(kind)}
+    unknown = set(data) - set(known)
+    if unknown:
+        raise ConfigError(source, f"{name}.{sorted(unknown)[0]}", "unknown key")
+    values = {}
+    for key, value in data.items():
+        try:
+            values[key] = None if value is None else (int(value) if known[key] == "int" else float(value))
+        except (TypeError, ValueError):
+            raise ConfigError(source, f"{name}.{key}", f"not a number: {value!r}") from None
+    return kind(**values)
