@@ -13,7 +13,7 @@ angular momentum back to the reference.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -21,6 +21,23 @@ import proxsuite
 
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import GRAVITY, CentroidalState
+
+
+@dataclass(frozen=True)
+class EffectorTarget:
+    """Placement, velocity and acceleration target of a free effector (world).
+
+    Attributes:
+        position: Frame origin [m], (3,).
+        velocity: [m/s], (3,).
+        acceleration: [m/s^2], (3,).
+        rotation: Frame orientation, (3, 3) (angular velocity target 0).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    rotation: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -36,6 +53,7 @@ class WholeBodyReference:
         contact_forces: Planned point forces per effector in contact, world
             frame [N], shape (P, 3).
         centroidal: Planned centroidal state (c, dc, ddc, L, dL) at ``time``.
+        effector_targets: Targets of effectors out of contact (swing feet).
     """
 
     time: float
@@ -45,23 +63,34 @@ class WholeBodyReference:
     contacts: tuple[str, ...]
     contact_forces: dict[str, np.ndarray]
     centroidal: CentroidalState
+    effector_targets: dict[str, EffectorTarget] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class ControllerSettings:
     """Gains and weights of the tracking QP.
 
+    Two presets: :meth:`joint_space` tracks the IK's joint trajectory and the
+    planned forces with no feedback on the centroidal state (open loop);
+    :meth:`task_space` (the default) tracks the measured CoM, angular
+    momentum and swing feet, with the posture in the null space.
+
     Attributes:
         joint_stiffness: Posture PD stiffness [1/s^2].
         joint_damping: Posture PD damping [1/s].
         posture_weight: Weight of the joint-acceleration task [-].
-        base_weight: Weight of the floating-base part of the posture task [-]
-            (0: the base is moved only through the contact forces).
-        momentum_weight: Weight of the centroidal task [-]; 0 = open loop on
-            the centroidal state.
+        base_orientation_weight: Weight of the base-orientation part of the
+            posture task [-] (its translation is left to the other tasks).
+        momentum_weight: Weight of the centroidal task [-]; 0 = no feedback
+            on the measured centroidal state.
+        effector_weight: Weight of the swing-effector tasks [-].
+        effector_stiffness: Swing-effector PD stiffness [1/s^2].
+        effector_damping: Swing-effector PD damping [1/s].
         com_stiffness: CoM feedback stiffness [1/s^2].
         com_damping: CoM feedback damping [1/s].
         angular_momentum_gain: Angular momentum feedback gain [1/s].
+        angular_momentum_weight: Weight of the angular part of the centroidal
+            task relative to the linear part [-].
         force_weight: Weight of ||f - f_planned||^2 [1/N^2 scaled].
         contact_damping: Contact-frame velocity damping in the acceleration
             constraint [1/s].
@@ -72,16 +101,31 @@ class ControllerSettings:
 
     joint_stiffness: float = 400.0
     joint_damping: float = 40.0
-    posture_weight: float = 1.0
-    base_weight: float = 0.0
-    momentum_weight: float = 0.0
+    posture_weight: float = 1e-3
+    base_orientation_weight: float = 1e-2
+    momentum_weight: float = 1.0
+    effector_weight: float = 1.0
+    effector_stiffness: float = 900.0
+    effector_damping: float = 60.0
     com_stiffness: float = 60.0
     com_damping: float = 16.0
     angular_momentum_gain: float = 10.0
-    force_weight: float = 1e-4
+    angular_momentum_weight: float = 0.1
+    force_weight: float = 1e-6
     contact_damping: float = 20.0
     friction_coefficient: float = 0.5
     min_normal_force: float = 1.0
+
+    @classmethod
+    def task_space(cls, **changes) -> "ControllerSettings":
+        """Closed loop on the measured centroidal state (the default)."""
+        return replace(cls(), **changes)
+
+    @classmethod
+    def joint_space(cls, **changes) -> "ControllerSettings":
+        """Open loop: joint trajectory + planned forces, no centroidal feedback."""
+        return replace(cls(posture_weight=1.0, base_orientation_weight=0.0, momentum_weight=0.0,
+                           effector_weight=0.0), **changes)
 
 
 @dataclass(frozen=True)
@@ -238,9 +282,26 @@ class TrackingController:
         error = pin.difference(model, q, reference.q)
         dv_desired = reference.a + s.joint_stiffness * error + s.joint_damping * (reference.v - v)
         weights = np.full(nv, s.posture_weight)
-        weights[:6] = s.base_weight
+        weights[:3] = 0.0
+        weights[3:6] = s.base_orientation_weight
         hessian[:nv, :nv] += np.diag(weights)
         gradient[:nv] -= weights * dv_desired
+        if s.effector_weight > 0:
+            for effector, target in reference.effector_targets.items():
+                if effector in contacts or effector not in self.robot.frame_ids:
+                    continue
+                frame_id = self.robot.frame_ids[effector]
+                jacobian = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+                drift = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).vector
+                twist = jacobian @ v
+                placement = data.oMf[frame_id]
+                desired = np.empty(6)
+                desired[:3] = (target.acceleration + s.effector_stiffness * (target.position - placement.translation)
+                               + s.effector_damping * (target.velocity - twist[:3]))
+                rotation_error = pin.log3(target.rotation @ placement.rotation.T)
+                desired[3:] = s.effector_stiffness * rotation_error - s.effector_damping * twist[3:]
+                hessian[:nv, :nv] += s.effector_weight * jacobian.T @ jacobian
+                gradient[:nv] -= s.effector_weight * jacobian.T @ (desired - drift)
         if s.momentum_weight > 0:
             ref = reference.centroidal
             mass = self.robot.mass
@@ -249,9 +310,11 @@ class TrackingController:
             dk_desired = ref.angular_momentum_rate + s.angular_momentum_gain * (ref.angular_momentum - hg[3:])
             target = np.concatenate([dl_desired, dk_desired]) - dh_drift
             # Scale by the mass so both tasks are in [m/s^2]-like units.
-            w = s.momentum_weight / mass**2
-            hessian[:nv, :nv] += w * momentum_matrix.T @ momentum_matrix
-            gradient[:nv] -= w * momentum_matrix.T @ target
+            # Per unit mass, so that the task is in [m/s^2]; the angular part
+            # weighs less: it is what the robot gives up to keep its balance.
+            w = s.momentum_weight / mass**2 * np.r_[np.ones(3), np.full(3, s.angular_momentum_weight)]
+            hessian[:nv, :nv] += momentum_matrix.T @ (w[:, None] * momentum_matrix)
+            gradient[:nv] -= momentum_matrix.T @ (w * target)
         planned = np.concatenate([np.asarray(reference.contact_forces.get(c, np.zeros((n, 3)))).reshape(-1)
                                   for c, n in zip(contacts, points_per_contact)]) if n_f else np.zeros(0)
         hessian[nv:, nv:] += s.force_weight * np.eye(n_f)

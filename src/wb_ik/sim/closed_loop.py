@@ -1,0 +1,215 @@
+"""Execution of a plan in simulation: the tracking controller at the physics
+rate, the planner re-planning from the measured state at its own tick.
+
+Open loop tracks the original references; closed loop feeds the measured
+state back, into the controller's centroidal task every physics step and,
+when a re-planner is given, into a new centroidal plan every LPG tick.
+"""
+
+from __future__ import annotations
+
+import time as wall_clock
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from centroidal_lpg.contacts import ContactSequence
+from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
+
+from .controller import TrackingController
+from .reference import JointTrajectory, PlanReference
+from .simulator import MeasuredState, Push, Simulator
+
+FALL_HEIGHT_RATIO = 0.6
+"""A CoM below this fraction of its initial height counts as a fall [-]."""
+
+FALL_TILT = 0.8
+"""A base tilted by more than this from the vertical counts as a fall [rad]."""
+
+
+class Replanner(Protocol):
+    """Something that re-plans the centroidal trajectory from a measured state
+    (the LPG in receding horizon)."""
+
+    def replan(self, time: float, measured: CentroidalState) -> CentroidalTrajectory | None:
+        """New plan from the measured state at sequence time ``time`` [s], or
+        None to keep the current one."""
+
+
+@dataclass
+class RunLog:
+    """What one simulated run recorded, one row per physics step.
+
+    Attributes:
+        times: [s], (N,).
+        com: Measured CoM [m], (N, 3).
+        com_planned: CoM of the reference being tracked [m], (N, 3).
+        com_original: CoM of the original plan [m], (N, 3).
+        q: Measured configurations, (N, nq).
+        v: Measured velocities, (N, nv).
+        effector_positions: Per effector, frame position [m], (N, 3).
+        in_contact: Per effector, measured contact, (N,).
+        planned_contact: Per effector, contact in the plan, (N,).
+        torque_saturated: A torque hit its limit, (N,).
+        fell: The run stopped on a fall.
+        fall_time: When [s] (nan if no fall).
+        replans: Number of re-plans.
+        replan_failures: Re-plans that returned nothing.
+        wall_time_s: Wall time of the run [s].
+        controller_time_s: Wall time spent in the controller [s].
+        planner_time_s: Wall time spent re-planning [s].
+    """
+
+    times: list[float] = field(default_factory=list)
+    com: list[np.ndarray] = field(default_factory=list)
+    com_planned: list[np.ndarray] = field(default_factory=list)
+    com_original: list[np.ndarray] = field(default_factory=list)
+    q: list[np.ndarray] = field(default_factory=list)
+    v: list[np.ndarray] = field(default_factory=list)
+    effector_positions: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    in_contact: dict[str, list[bool]] = field(default_factory=dict)
+    planned_contact: dict[str, list[bool]] = field(default_factory=dict)
+    torque_saturated: list[bool] = field(default_factory=list)
+    fell: bool = False
+    fall_time: float = float("nan")
+    replans: int = 0
+    replan_failures: int = 0
+    wall_time_s: float = 0.0
+    controller_time_s: float = 0.0
+    planner_time_s: float = 0.0
+
+    def joint_trajectory(self) -> JointTrajectory:
+        """The executed whole-body motion as a joint trajectory (accelerations
+        by finite differences of the velocities)."""
+        times = np.array(self.times)
+        v = np.array(self.v)
+        a = np.gradient(v, times, axis=0)
+        return JointTrajectory(times, np.array(self.q), v, a)
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Summary of a run.
+
+    Attributes:
+        completed: Reached the end without falling.
+        max_com_error: Largest |c_measured - c_original_plan| [m].
+        final_com_error: The same at the end [m].
+        max_foot_slip: Largest horizontal drift of a foot while it is in
+            contact, measured from where that contact started [m].
+        max_placement_error: Largest horizontal distance between a touch-down
+            and the planned placement [m].
+        realtime_factor: Simulated time / wall time [-].
+        physics_rate: Physics steps per simulated second [Hz].
+    """
+
+    completed: bool
+    max_com_error: float
+    final_com_error: float
+    max_foot_slip: float
+    max_placement_error: float
+    realtime_factor: float
+    physics_rate: float
+
+
+def run(simulator: Simulator, controller: TrackingController, reference: PlanReference, duration: float,
+        pushes: tuple[Push, ...] = (), replanner: Replanner | None = None, replan_period: float = 0.1,
+        on_step: Callable[[MeasuredState], None] | None = None) -> RunLog:
+    """Simulate ``duration`` [s] of the plan from the simulator's current state.
+
+    Args:
+        simulator: A reset simulator (time 0 = sequence start).
+        controller: The tracking controller.
+        reference: References along the plan; its centroidal trajectory is
+            replaced by each re-plan.
+        duration: Simulated time [s].
+        pushes: External pushes to apply.
+        replanner: Re-plans from the measured state every ``replan_period``
+            (None: keep the original plan).
+        replan_period: LPG tick [s].
+        on_step: Called with every measurement (e.g. a ROS publisher).
+    """
+    log = RunLog()
+    for push in pushes:
+        simulator.push(push)
+    original = reference.trajectory
+    effectors = tuple(simulator.mj.sole_geoms)
+    for name in effectors:
+        log.effector_positions[name] = []
+        log.in_contact[name] = []
+        log.planned_contact[name] = []
+    initial_height = simulator.measure().centroidal.com[2]
+    steps = int(round(duration / simulator.timestep))
+    steps_per_tick = max(1, int(round(replan_period / simulator.timestep)))
+    start = wall_clock.perf_counter()
+    for k in range(steps):
+        measured = simulator.measure()
+        if replanner is not None and k > 0 and k % steps_per_tick == 0:
+            tick = wall_clock.perf_counter()
+            plan = replanner.replan(measured.time, measured.centroidal)
+            log.planner_time_s += wall_clock.perf_counter() - tick
+            log.replans += 1
+            if plan is None:
+                log.replan_failures += 1
+            else:
+                reference.replace_trajectory(plan)
+        target = reference.at(measured.time)
+        tick = wall_clock.perf_counter()
+        output = controller.compute(measured.q, measured.v, target)
+        log.controller_time_s += wall_clock.perf_counter() - tick
+        positions = simulator.effector_positions()
+        log.times.append(measured.time)
+        log.com.append(measured.centroidal.com)
+        log.com_planned.append(target.centroidal.com)
+        log.com_original.append(original.state_at(measured.time).com)
+        log.q.append(measured.q)
+        log.v.append(measured.v)
+        log.torque_saturated.append(output.saturated)
+        for name in effectors:
+            log.effector_positions[name].append(positions[name])
+            log.in_contact[name].append(name in measured.contact_wrenches)
+            log.planned_contact[name].append(name in target.contacts)
+        if on_step is not None:
+            on_step(measured)
+        if _fallen(measured, initial_height):
+            log.fell = True
+            log.fall_time = measured.time
+            break
+        simulator.step(output.torque)
+    log.wall_time_s = wall_clock.perf_counter() - start
+    return log
+
+
+def _fallen(measured: MeasuredState, initial_height: float) -> bool:
+    quat = measured.q[3:7]
+    # z axis of the base in the world: third column of R(quat).
+    x, y, z, w = quat
+    up = 1.0 - 2.0 * (x * x + y * y)
+    tilt = float(np.arccos(np.clip(up, -1.0, 1.0)))
+    return measured.centroidal.com[2] < FALL_HEIGHT_RATIO * initial_height or tilt > FALL_TILT
+
+
+def metrics(log: RunLog, sequence: ContactSequence, duration: float, timestep: float) -> RunMetrics:
+    """Summary of a run (see :class:`RunMetrics`) against its contact sequence."""
+    com = np.array(log.com)
+    error = np.linalg.norm(com - np.array(log.com_original), axis=1)
+    slip, placement = 0.0, 0.0
+    for name, positions in log.effector_positions.items():
+        p = np.array(positions)
+        planned = np.array(log.planned_contact[name])
+        # Contact intervals of the plan; slip is measured from the position
+        # 0.05 s after the planned touch-down (the foot settles).
+        edges = np.flatnonzero(np.diff(np.r_[0, planned.astype(int), 0]))
+        settle = int(round(0.05 / timestep))
+        for begin, end in zip(edges[::2], edges[1::2]):
+            anchor = min(begin + settle, end - 1)
+            drift = np.linalg.norm(p[anchor:end, :2] - p[anchor, :2], axis=1)
+            slip = max(slip, float(drift.max(initial=0.0)))
+            patch = sequence.phase_at(log.times[anchor]).contact(name)
+            if patch is not None:
+                placement = max(placement, float(np.linalg.norm(p[anchor, :2] - patch.position_world[:2])))
+    sim_time = log.times[-1] - log.times[0] + timestep if log.times else 0.0
+    completed = not log.fell and sim_time >= duration - 2 * timestep
+    return RunMetrics(completed, float(error.max()), float(error[-1]), slip, placement,
+                      sim_time / log.wall_time_s if log.wall_time_s > 0 else float("nan"), 1.0 / timestep)
