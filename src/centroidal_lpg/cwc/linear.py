@@ -9,9 +9,16 @@ inconsistency" for TALOS on both feet, and for feet + one gripper it returns
 accepts some wrenches outside the rays' cone (tests/test_cwc_linear.py
 shows it). The default is therefore exact rational arithmetic (GMP) on the
 unit rays rounded to ``RATIONAL_DIGITS`` decimals (a perturbation of about
-1e-7 of the cone, which can split or merge facets of nearly degenerate
-sets); ``arithmetic="float"`` keeps the fast, unreliable variant for
-comparison.
+1e-7 of the cone); ``arithmetic="float"`` keeps the fast, unreliable variant
+for comparison.
+
+Real contact sets are degenerate (the corners of a sole are coplanar and
+share a normal), and the rounding turns one facet into several, or adds
+slivers supported by rays that span less than a hyperplane. The rows are
+therefore identified by the original rays they are tight on (within
+``FACET_TOLERANCE``): rows tight on rays spanning less than a hyperplane of
+the span are dropped (they support lower-dimensional faces, so the facets
+imply them) and rows tight on the same rays are kept once.
 """
 
 from __future__ import annotations
@@ -28,6 +35,9 @@ from .rays import make_contact_set, wrench_rays, wrench_span
 
 RATIONAL_DIGITS = 7
 """Decimals kept of each unit ray for the exact-arithmetic double description."""
+
+FACET_TOLERANCE = 1e-6
+"""A unit ray is on a unit row's hyperplane when ``|row . ray|`` is below this."""
 
 ZERO_ROW = 1e-12
 """Rows of the H-representation with a smaller norm are dropped (cdd emits
@@ -104,6 +114,20 @@ def _double_description(rays: np.ndarray, arithmetic: str) -> np.ndarray:
     return rows[norms > ZERO_ROW] / norms[norms > ZERO_ROW, None]
 
 
+def _facets(rows: np.ndarray, rays: np.ndarray) -> np.ndarray:
+    """Rows that are facets of the cone of ``rays`` (r, M), one per facet."""
+    dim = rays.shape[0]
+    kept, seen = [], set()
+    for row in rows:
+        tight = np.abs(row @ rays) <= FACET_TOLERANCE
+        signature = tight.tobytes()
+        if signature in seen or np.linalg.matrix_rank(rays[:, tight], tol=FACET_TOLERANCE) < dim - 1:
+            continue
+        seen.add(signature)
+        kept.append(row)
+    return np.array(kept).reshape(-1, dim)
+
+
 def linear_cwc_from_rays(rays: np.ndarray, reference_point: np.ndarray, arithmetic: str = "fraction") -> LinearCwc:
     """Double description of the cone spanned by ``rays`` (6, M), unit columns.
 
@@ -124,6 +148,7 @@ def linear_cwc_from_rays(rays: np.ndarray, reference_point: np.ndarray, arithmet
         rows_in_span = _double_description(rays_in_span, arithmetic)
     except RuntimeError as error:  # cdd: "Numerical inconsistency is found. Use the GMP exact arithmetic."
         raise SolverError("numerical_inconsistency", 0, f"cdd ({arithmetic}): {error}") from error
+    rows_in_span = _facets(rows_in_span, rays_in_span)
     inequalities = -rows_in_span @ basis.T
     inequalities /= np.linalg.norm(inequalities, axis=1, keepdims=True)
     left, _, _ = np.linalg.svd(basis, full_matrices=True)
