@@ -95,7 +95,8 @@ def test_linear_cwc_is_exactly_the_cone_of_the_rays(contacts_count):
     assert linear.contains(linear.rays.T, tol=1e-6).all()
     rng = np.random.default_rng(2)
     samples = (linear.rays @ rng.exponential(size=(linear.rays.shape[1], 400))).T
-    samples += 0.15 * rng.normal(size=samples.shape) * np.linalg.norm(samples, axis=1, keepdims=True)
+    noise = np.repeat([0.01, 0.15], 200)[:, None]  # near the boundary and farther (flat 2-contact cone)
+    samples += noise * rng.normal(size=samples.shape) * np.linalg.norm(samples, axis=1, keepdims=True)
     by_facets = linear.contains(samples, tol=1e-9)
     by_rays = np.array([nnls(linear.rays, w)[1] <= 1e-7 * np.linalg.norm(w) for w in samples])
     assert 0.05 < by_rays.mean() < 0.95
