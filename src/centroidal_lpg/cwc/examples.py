@@ -79,3 +79,16 @@ def talos_stance(contacts: int, friction: float | None = None) -> Stance:
     names = {2: "2 contacts (feet)", 3: "3 contacts (feet + left gripper)", 4: "4 contacts (feet + grippers)"}
     return Stance(names[contacts], EFFECTORS_BY_CONTACTS[contacts],
                   make_contact_set(np.vstack(points), np.vstack(normals), mu, com_world), com_world, robot.mass)
+
+
+def talos_step_stance(height: float = 0.15, length: float = 0.3, friction: float | None = None) -> Stance:
+    """Both feet, the left one on a stair step ``height`` [m] up and ``length``
+    [m] ahead (non-coplanar contacts), torques about the posture's CoM raised
+    by half the step."""
+    flat = talos_stance(2, friction)
+    offset = np.array([length, 0.0, height])
+    points = flat.contacts.points_world.copy()
+    points[:4] += offset  # the left sole's corners come first
+    com_world = flat.com_world + 0.5 * offset
+    contacts = make_contact_set(points, flat.contacts.normals_world, flat.contacts.mu, com_world)
+    return Stance(f"2 contacts (step {100 * height:.0f} cm)", flat.effectors, contacts, com_world, flat.mass)

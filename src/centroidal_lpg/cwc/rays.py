@@ -72,18 +72,22 @@ def make_contact_set(points_world, normals_world, mu, reference_point=None) -> C
     return ContactSet(points, normals / lengths[:, None], mu_array, reference)
 
 
-def tangent_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors completing ``normal`` into a right-handed frame."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(helper, normal)
-    t1 /= np.linalg.norm(t1)
-    return t1, np.cross(normal, t1)
+def tangent_bases(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (t1, t2), each (N, 3), completing unit ``normals`` (N, 3)
+    into right-handed frames (vectorised: this runs on every cone build)."""
+    helpers = np.zeros_like(normals)
+    use_x = np.abs(normals[:, 0]) < 0.9
+    helpers[use_x, 0] = 1.0
+    helpers[~use_x, 1] = 1.0
+    t1 = np.cross(helpers, normals)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(normals, t1)
 
 
 def rotation_contact_to_world(normal: np.ndarray) -> np.ndarray:
     """Rotation (3, 3) whose columns are (t1, t2, n): contact frame -> world."""
-    t1, t2 = tangent_basis(normal)
-    return np.column_stack([t1, t2, normal])
+    t1, t2 = tangent_bases(np.asarray(normal, dtype=float).reshape(1, 3))
+    return np.column_stack([t1[0], t2[0], normal])
 
 
 def wrench_map(contacts: ContactSet) -> np.ndarray:
@@ -119,10 +123,9 @@ def force_rays(contacts: ContactSet, rays_per_cone: int = 4, circumscribed: bool
         raise ValueError(f"rays_per_cone must be >= 3, got {rays_per_cone}")
     angles = 2.0 * np.pi * np.arange(rays_per_cone) / rays_per_cone
     spread = 1.0 / np.cos(np.pi / rays_per_cone) if circumscribed else 1.0
-    rays = np.empty((contacts.size, rays_per_cone, 3))
-    for k, (normal, mu) in enumerate(zip(contacts.normals_world, contacts.mu)):
-        t1, t2 = tangent_basis(normal)
-        rays[k] = normal + spread * mu * (np.cos(angles)[:, None] * t1 + np.sin(angles)[:, None] * t2)
+    t1, t2 = tangent_bases(contacts.normals_world)
+    radial = np.cos(angles)[None, :, None] * t1[:, None, :] + np.sin(angles)[None, :, None] * t2[:, None, :]
+    rays = contacts.normals_world[:, None, :] + spread * contacts.mu[:, None, None] * radial
     return rays / np.linalg.norm(rays, axis=2, keepdims=True)
 
 
