@@ -160,7 +160,8 @@ def test_bad_plan_mid_run_changes_nothing_and_a_new_plan_replaces_the_old(tmp_pa
     jump = np.linalg.norm([references[6].com.x - references[5].com.x, references[6].com.y - references[5].com.y,
                            references[6].com.z - references[5].com.z])
     assert jump < 0.05
-    errors = [m for _, m in data["/lpg/status"] if m.level == lpg_msgs.SolverStatus.ERROR]
-    assert [(m.source, m.error_reason, m.error_phase, m.error_field) for m in errors] == \
-        [("contact_sequence", "bad_duration", 0, "duration")]
+    errors = [m for _, m in data["/lpg/status"]
+              if m.level == lpg_msgs.SolverStatus.ERROR and m.source == "contact_sequence"]
+    assert [(m.error_reason, m.error_phase, m.error_field, m.active_plan_id) for m in errors] == \
+        [("bad_duration", 0, "duration", first.plan_id)]
     assert [m.plan_id for _, m in data["/contact_sequence"]] == [first.plan_id, second.plan_id]

@@ -93,9 +93,11 @@ def plot_bag(path: Path | str, out_dir: Path | str | None = None) -> list[Path]:
     if references:
         t, tangential, limit = friction_margins(references, [m for _, m in data.get("/contact_sequence", [])])
         fig, ax = plt.subplots(figsize=(8, 4))
-        ax.plot(t - t.min(), limit, ".", ms=2, label="limit mu f_n")
-        ax.plot(t - t.min(), tangential, ".", ms=2, label="|f_t|")
-        ax.set(xlabel="t [s]", ylabel="[N]", title="contact point forces against friction limits")
+        ratio = np.divide(tangential, limit, out=np.full_like(tangential, np.nan), where=limit > 1e-9)
+        ax.plot(t - t.min(), ratio, ".", ms=3, label="|f_t| / (mu f_n) per contact point")
+        ax.axhline(1.0, color="r", ls="--", label="friction limit")
+        ax.set(xlabel="t [s]", ylabel="[-]", ylim=(0, max(1.2, float(np.nanmax(ratio, initial=0)) * 1.05)),
+               title=f"friction use (max {np.nanmax(ratio, initial=0):.2f}; > 1 leaves the cone)")
         ax.legend()
         fig.tight_layout()
         written.append(out_dir / "contact_forces.png")
