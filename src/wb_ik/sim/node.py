@@ -1,0 +1,223 @@
+"""sim node: the robot in MuJoCo, driven by the tracking controller.
+
+Takes the contact sequence (``contact_sequence``), the LPG's horizon
+(``centroidal_trajectory``) and pushes (``push``, geometry_msgs/WrenchStamped
+in the world frame, applied at the base's CoM for the ``push_duration``
+parameter from the next physics step). Steps the physics at ``physics_rate``
+and publishes at ``publish_rate``: ``joint_states`` (position, velocity,
+applied effort), ``base_pose``, ``centroidal_state_measured`` (c, dc, L from
+Pinocchio on the measured state; per effector in contact the measured wrench
+about its frame origin and one point force at its centre of pressure) and
+``/clock`` (the simulation time, for nodes run with use_sim_time).
+
+Without a sequence it holds the reference posture; when ``plan_source`` is
+``quasi_static`` it tracks the stand-in plan of :mod:`.reference` instead of
+waiting for the LPG. Time is injectable: with ``use_timer = false`` the owner
+calls :meth:`SimNode.advance`; otherwise a wall-clock timer advances the
+simulation by one publish period per period.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
+from lpg_msgs.msg import CentroidalTrajectory as CentroidalTrajectoryMsg
+from lpg_msgs.msg import ContactForce, ContactPointForce
+from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from centroidal_lpg.contacts import ContactSequence
+from centroidal_lpg.nodes.common import (QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_SEQUENCE, TOPIC_TRAJECTORY,
+                                         CountingNode)
+from centroidal_lpg.nodes.conversions import (point_msg, sequence_from_msg, time_to_msg, trajectory_from_msg,
+                                              vector_msg, xyz_of)
+from centroidal_lpg.robot import load_robot
+from centroidal_lpg.trajectory import CentroidalState
+
+from .controller import ControllerSettings, TrackingController, WholeBodyReference, standing_forces
+from .model import SimSettings
+from .reference import PlanReference, com_height_of, initial_configuration, quasi_static_trajectory
+from .simulator import ContactWrench, MeasuredState, Push, Simulator
+
+TOPIC_PUSH = "push"
+TOPIC_BASE = "base_pose"
+PLAN_SOURCES = ("topic", "quasi_static")
+
+
+class SimNode(CountingNode):
+    """MuJoCo simulation of the robot with the tracking controller.
+
+    Parameters (ROS):
+        robot (str): Robot [talos].
+        physics_rate (float): Physics steps per second [Hz] [500].
+        publish_rate (float): Measurement publishing rate [Hz] [100].
+        push_duration (float): Duration of a push from the ``push`` topic [s] [0.1].
+        plan_source (str): ``topic`` (track ``centroidal_trajectory``) or
+            ``quasi_static`` (track the stand-in plan built here) [topic].
+        use_timer (bool): Advance with a wall-clock timer [true].
+        world_frame (str): Frame of the outputs [world].
+    """
+
+    def __init__(self, **node_options) -> None:
+        super().__init__("sim", **node_options)
+        robot_name = str(self.declare_parameter("robot", "talos").value)
+        physics_rate = float(self.declare_parameter("physics_rate", 500.0).value)
+        self.publish_period = 1.0 / float(self.declare_parameter("publish_rate", 100.0).value)
+        self.push_duration = float(self.declare_parameter("push_duration", 0.1).value)
+        self.plan_source = str(self.declare_parameter("plan_source", "topic").value)
+        use_timer = bool(self.declare_parameter("use_timer", True).value)
+        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
+        if self.plan_source not in PLAN_SOURCES:
+            raise ValueError(f"plan_source '{self.plan_source}' is not one of {PLAN_SOURCES}")
+        self.robot = load_robot(robot_name)
+        self.simulator = Simulator(self.robot, SimSettings(timestep=1.0 / physics_rate))
+        mj = self.simulator.mj
+        self.controller = TrackingController(self.robot, mj.effort_limit, mj.joint_damping,
+                                             self.simulator.settings.armature, ControllerSettings.task_space())
+        self.q_posture = self.robot.q_reference.copy()
+        self.simulator.reset(self.q_posture)
+        self.sequence: ContactSequence | None = None
+        self.start_s = 0.0
+        self.plan: PlanReference | None = None
+        self.torque = np.zeros(len(mj.joint_names))
+        self.pushes_received = 0
+        self.joint_publisher = self.create_publisher(JointState, "joint_states", QOS_STREAM)
+        self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE, QOS_STREAM)
+        self.measured_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_MEASURED, QOS_STREAM)
+        self.clock_publisher = self.create_publisher(Clock, "/clock", QOS_STREAM)
+        self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
+        self.create_subscription(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, self._on_trajectory, QOS_STREAM)
+        self.create_subscription(WrenchStamped, TOPIC_PUSH, self._on_push, QOS_STREAM)
+        if use_timer:
+            self.create_timer(self.publish_period, lambda: self.advance(self.publish_period))
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time [s]."""
+        return self.simulator.time
+
+    def _on_sequence(self, msg: ContactSequenceMsg) -> None:
+        sequence, start_s = sequence_from_msg(msg)
+        if sequence.robot != self.robot.config.name:
+            self.get_logger().error(f"sequence for robot '{sequence.robot}' ignored (simulating "
+                                    f"'{self.robot.config.name}')")
+            return
+        if self.sequence is None and self.time_s == 0.0:
+            # Nothing has moved yet: stand on the plan's first placements.
+            self.q_posture = initial_configuration(self.robot, sequence)
+            self.simulator.reset(self.q_posture)
+        self.sequence, self.start_s = sequence, start_s
+        if self.plan_source == "quasi_static":
+            height = com_height_of(self.robot, self.q_posture, tuple(sequence.phases[0].effectors))
+            trajectory = quasi_static_trajectory(self.robot, sequence, height)
+            self.plan = PlanReference(self.robot, sequence, trajectory, posture=self.q_posture)
+        else:
+            self.plan = None
+        self.get_logger().info(f"plan {sequence.plan_id}: {len(sequence.phases)} phases from t = {start_s:.3f} s")
+
+    def _on_trajectory(self, msg: CentroidalTrajectoryMsg) -> None:
+        if self.sequence is None or msg.plan_id != self.sequence.plan_id or not msg.knots:
+            return
+        trajectory = trajectory_from_msg(msg, self.start_s, self.robot.mass)
+        if self.plan is None:
+            self.plan = PlanReference(self.robot, self.sequence, trajectory, posture=self.q_posture)
+        else:
+            self.plan.replace_trajectory(trajectory)
+
+    def _on_push(self, msg: WrenchStamped) -> None:
+        push = Push(xyz_of(msg.wrench.force), self.time_s, self.push_duration, xyz_of(msg.wrench.torque))
+        self.simulator.push(push)
+        self.pushes_received += 1
+        self.get_logger().info(f"push {push.force_world.tolist()} N for {push.duration} s at t = {self.time_s:.3f} s")
+
+    def _reference(self, measured: MeasuredState) -> WholeBodyReference:
+        if self.plan is not None and self.sequence is not None:
+            plan_time = float(np.clip(measured.time - self.start_s, 0.0, self.sequence.duration))
+            return self.plan.at(plan_time)
+        contacts = tuple(self.simulator.mj.sole_geoms)
+        nv = self.robot.model.nv
+        hold = CentroidalState(measured.time, self.robot.com(self.q_posture), np.zeros(3), np.zeros(3),
+                               np.zeros(3), np.zeros(3))
+        return WholeBodyReference(measured.time, self.q_posture, np.zeros(nv), np.zeros(nv), contacts,
+                                  standing_forces(self.robot, self.q_posture, contacts), hold)
+
+    def advance(self, duration_s: float) -> MeasuredState:
+        """Simulate ``duration_s`` [s] (whole physics steps), then publish."""
+        steps = max(1, int(round(duration_s / self.simulator.timestep)))
+        for _ in range(steps):
+            measured = self.simulator.measure()
+            output = self.controller.compute(measured.q, measured.v, self._reference(measured))
+            self.torque = output.torque
+            self.simulator.step(output.torque)
+        measured = self.simulator.measure()
+        self.publish(measured)
+        return measured
+
+    def publish(self, measured: MeasuredState) -> None:
+        """Publish one measurement (joint states, base pose, centroidal state, clock)."""
+        stamp = time_to_msg(measured.time)
+        joints = JointState(name=list(self.simulator.mj.joint_names), position=measured.q[7:].tolist(),
+                            velocity=measured.v[6:].tolist(), effort=self.torque.tolist())
+        joints.header.stamp = stamp
+        self.joint_publisher.publish(joints)
+        base = PoseStamped()
+        base.header.stamp, base.header.frame_id = stamp, self.world_frame
+        base.pose.position = point_msg(measured.q[:3])
+        x, y, z, w = measured.q[3:7]
+        base.pose.orientation.x, base.pose.orientation.y = float(x), float(y)
+        base.pose.orientation.z, base.pose.orientation.w = float(z), float(w)
+        self.base_publisher.publish(base)
+        self.measured_publisher.publish(self._measured_msg(measured))
+        self.clock_publisher.publish(Clock(clock=stamp))
+
+    def _measured_msg(self, measured: MeasuredState) -> CentroidalStateMsg:
+        state = measured.centroidal
+        msg = CentroidalStateMsg(plan_id=0 if self.sequence is None else int(self.sequence.plan_id),
+                                 com=point_msg(state.com), com_velocity=vector_msg(state.com_velocity),
+                                 com_acceleration=vector_msg(state.com_acceleration),
+                                 angular_momentum=vector_msg(state.angular_momentum),
+                                 angular_momentum_rate=vector_msg(state.angular_momentum_rate))
+        msg.header.stamp = time_to_msg(measured.time)
+        msg.header.frame_id = self.world_frame
+        for effector, wrench in measured.contact_wrenches.items():
+            contact = ContactForce(effector=effector)
+            contact.wrench.force = vector_msg(wrench.force_world)
+            contact.wrench.torque = vector_msg(wrench.torque_world)
+            contact.points.append(ContactPointForce(position=point_msg(centre_of_pressure(wrench)),
+                                                    force=vector_msg(wrench.force_world)))
+            msg.contacts.append(contact)
+        return msg
+
+
+def centre_of_pressure(wrench: ContactWrench) -> np.ndarray:
+    """Point of the sole plane (horizontal, through the frame origin) where
+    the wrench's moment has no horizontal part [m]."""
+    force, torque, origin = wrench.force_world, wrench.torque_world, wrench.position_world
+    if force[2] <= 1e-9:
+        return origin.copy()
+    return origin + np.array([-torque[1] / force[2], torque[0] / force[2], 0.0])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m wb_ik.sim.node [--robot talos] [--plan-source topic]``"""
+    from centroidal_lpg.nodes.process import spin_node
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--plan-source", default="topic", choices=PLAN_SOURCES)
+    parser.add_argument("--physics-rate", type=float, default=500.0)
+    parser.add_argument("--publish-rate", type=float, default=100.0)
+    parser.add_argument("--push-duration", type=float, default=0.1)
+    args, ros_args = parser.parse_known_args(argv)
+    return spin_node(SimNode, ros_args, {"robot": args.robot, "plan_source": args.plan_source,
+                                         "physics_rate": args.physics_rate, "publish_rate": args.publish_rate,
+                                         "push_duration": args.push_duration})
+
+
+if __name__ == "__main__":
+    sys.exit(main())
