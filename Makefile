@@ -13,7 +13,7 @@ RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
 SCENARIO ?= flat_walk
 QUICK ?=
 
-.PHONY: setup demo test bench paper clean
+.PHONY: setup demo demo-processes bag-info bag-plot test bench paper clean
 
 setup: $(MSGS_STAMP)
 
@@ -34,6 +34,18 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 
 demo: setup
 	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO)
+
+# The same run with one OS process per node (wall clock).
+demo-processes: setup
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --processes
+
+# Inspect a bag (default: the newest under bags/): `make bag-info BAG=bags/<run>`.
+BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)
+bag-info: setup
+	$(RUN) python -m centroidal_lpg.bag info $(BAG)
+
+bag-plot: setup
+	$(RUN) python -m centroidal_lpg.bag plot $(BAG)
 
 test: setup
 	$(RUN) python -m pytest -q -p no:cacheprovider tests
