@@ -30,6 +30,9 @@ DEFAULT_TOLERANCE = 1e-7
 _CENTRING = 0.1
 """Fraction sigma of the current complementarity targeted by each Newton step."""
 
+_WARM_START_MIX = 0.1
+"""Weight of the uniform weights mixed into a warm start (keeps every u_j > 0)."""
+
 _STEP_TO_BOUNDARY = 0.99
 """Fraction of the step to the boundary of ``u, z > 0`` taken."""
 
@@ -69,7 +72,7 @@ class Ellipsoid:
 
 
 def minimum_volume_ellipsoid(points: np.ndarray, centred: bool = False, eps: float = DEFAULT_TOLERANCE,
-                             max_iterations: int = 100) -> Ellipsoid:
+                             weights: np.ndarray | None = None, max_iterations: int = 100) -> Ellipsoid:
     """Löwner-John ellipsoid of a point set.
 
     Args:
@@ -78,6 +81,9 @@ def minimum_volume_ellipsoid(points: np.ndarray, centred: bool = False, eps: flo
         centred: Fix the centre at the origin (paper Sec. IV-B step iv)
             instead of optimising it (step ii, problem (19)).
         eps: Tolerance of the certificate (module docstring).
+        weights: Warm start: the weights (m,) of a nearby problem (e.g. the
+            same rays cut by a nearby plane); saves about a third of the
+            iterations.
         max_iterations: Iteration cap (the result is then marked not converged).
 
     Raises:
@@ -88,6 +94,8 @@ def minimum_volume_ellipsoid(points: np.ndarray, centred: bool = False, eps: flo
     lifted = points.T if centred else np.vstack([points.T, np.ones(count)])
     k = lifted.shape[0]
     u = np.full(count, 1.0 / count)
+    if weights is not None:
+        u = (1.0 - _WARM_START_MIX) * np.asarray(weights, dtype=float) / np.sum(weights) + _WARM_START_MIX * u
     moment = (lifted * u) @ lifted.T
     if np.linalg.cond(moment) > 1e12:
         raise ValueError(f"{count} points do not span R^{dim}" + (" linearly" if centred else " affinely"))

@@ -83,7 +83,7 @@ def draw(results, out: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("tests/benchmarks/results/paper/fig8_cwc.png"))
-    parser.add_argument("--directions", type=int, default=120, help="fan size of the section")
+    parser.add_argument("--directions", type=int, default=240, help="fan size of the section")
     parser.add_argument("--boundary-samples", type=int, default=200, help="6D boundary wrenches per alpha")
     parser.add_argument("--volume-samples", type=int, default=1000, help="Monte Carlo samples of the exact volume")
     parser.add_argument("--seed", type=int, default=0)

@@ -221,10 +221,11 @@ def build_quadratic_cwc_from_contacts(contacts: ContactSet, alpha: float = PAPER
     rays /= np.linalg.norm(rays, axis=0)
     direction = initial_direction(rays)
     iterations = 0
-    relaxation, previous_offset = 1.0, None
+    relaxation, previous_offset, weights = 1.0, None, None
     for update in range(MAX_DIRECTION_UPDATES + 1):
         plane, points = _rays_in_plane(rays, direction)
-        free = minimum_volume_ellipsoid(points, eps=eps)
+        free = minimum_volume_ellipsoid(points, eps=eps, weights=weights)
+        weights = free.weights  # the same rays on a nearby plane: warm start
         iterations += free.iterations
         offset = float(np.sqrt(free.centre @ free.shape @ free.centre))
         if offset <= CENTRE_TOLERANCE or update == MAX_DIRECTION_UPDATES:
@@ -238,7 +239,7 @@ def build_quadratic_cwc_from_contacts(contacts: ContactSet, alpha: float = PAPER
         candidate = direction + relaxation * (target - direction)
         candidate /= np.linalg.norm(candidate)
         direction = candidate if (candidate @ rays).min() > 0.0 else target
-    centred = minimum_volume_ellipsoid(points, centred=True, eps=eps)
+    centred = minimum_volume_ellipsoid(points, centred=True, eps=eps, weights=weights)
     iterations += centred.iterations
     eigenvalues, axes = np.linalg.eigh(centred.shape)
     shape = plane @ (axes * np.sqrt(eigenvalues)) @ axes.T @ plane.T
