@@ -124,3 +124,14 @@ def test_antipodal_points_recover_the_axis_of_an_obliquely_cut_circular_cone():
     assert np.linalg.norm(ellipse.centre) > 1e-2  # the cut is off-centre
     recovered = antipodal_direction(direction, plane, ellipse)
     np.testing.assert_allclose(recovered, axis, atol=2e-3)
+
+
+def test_warm_start_gives_the_same_ellipsoid_in_fewer_iterations():
+    rng = np.random.default_rng(8)
+    points = rng.normal(size=(32, 5))
+    cold = minimum_volume_ellipsoid(points, eps=1e-9)
+    nearby = minimum_volume_ellipsoid(points + 0.01 * rng.normal(size=points.shape), eps=1e-9)
+    warm = minimum_volume_ellipsoid(points, eps=1e-9, weights=nearby.weights)
+    np.testing.assert_allclose(warm.shape, cold.shape, rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(warm.centre, cold.centre, atol=1e-6)
+    assert warm.iterations < cold.iterations
