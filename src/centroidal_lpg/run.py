@@ -304,29 +304,34 @@ def run_processes(options: RunOptions) -> Path:
     default_ros_environment()
     bag = fresh_bag_path(options.bag_path())
     python = [sys.executable, "-m"]
+    # (command, topic whose first publisher means the node is ready): each node
+    # creates its publishers after building its solver; the plan goes last.
     commands = [
-        python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag)],
-        python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
-                  "--horizon", str(options.horizon), "--control", options.control]
-        + (["--closed-loop"] if options.closed_loop else []),
+        (python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag)], "/rosout"),
+        (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
+                   "--horizon", str(options.horizon), "--control", options.control]
+         + (["--closed-loop"] if options.closed_loop else []), "/centroidal_reference"),
     ]
     if _wb_ik_available():
-        commands.append(python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot])
-    commands.append(python + ["centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot,
-                              "--scenario", options.scenario])
+        commands.append((python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
+                                   "--rate", str(options.rate)], "/joint_states"))
+    commands.append((python + ["centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot,
+                               "--scenario", options.scenario, "--start-delay", "1.5"], "/contact_sequence"))
     rclpy.init()
     watcher = rclpy.create_node("run_watcher")
     statuses: list[SolverStatus] = []
     watcher.create_subscription(SolverStatus, TOPIC_STATUS, statuses.append, QOS_STREAM)
     processes: list[subprocess.Popen] = []
     try:
-        for k, command in enumerate(commands):
+        for command, ready_topic in commands:
+            before = watcher.count_publishers(ready_topic)
             processes.append(subprocess.Popen(command, env=os.environ.copy()))
-            # the recorder and the lpg (which builds its OCP) start before the plan is sent
-            settle_s = 3.0 if k == 0 else 1.0
-            end = time.monotonic() + settle_s
-            while time.monotonic() < end:
+            deadline = time.monotonic() + 120.0
+            while watcher.count_publishers(ready_topic) <= before and time.monotonic() < deadline:
                 rclpy.spin_once(watcher, timeout_sec=0.05)
+                if processes[-1].poll() is not None:
+                    raise SystemExit(f"{' '.join(command)} exited early")
+        time.sleep(0.5)  # the recorder discovers new topics every 0.1 s
         while True:
             rclpy.spin_once(watcher, timeout_sec=0.1)
             lpg = [s for s in statuses if s.source == "lpg"]

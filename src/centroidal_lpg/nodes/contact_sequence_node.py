@@ -3,8 +3,9 @@ messages on ``contact_plan``), validates and times them, republishes them on
 ``contact_sequence`` (reliable, transient_local, depth 1).
 
 Timing rule: an accepted plan starts at ``header.stamp`` of the published
-ContactSequence, which is the node's clock when it accepted the plan, or
-the plan's own ``header.stamp`` when that is later (to schedule a plan).
+ContactSequence, which is the node's clock when it accepted the plan plus
+``start_delay``, or the plan's own ``header.stamp`` when that is later (to
+schedule a plan).
 The lpg node switches to it at its first tick at or after that stamp.
 
 A rejected plan gets an ERROR on ``lpg/status`` (source ``contact_sequence``,
@@ -40,6 +41,9 @@ class ContactSequenceNode(CountingNode):
         robot (str): Robot used when a plan leaves ``robot`` empty [talos].
         scenario (str): Scenario name or YAML path published at start ('' = none).
         world_frame (str): ``header.frame_id`` of the sequences [world].
+        start_delay (float): Time between accepting a plan and its start [s]
+            (0; separate processes use ~1 s so that every node has the plan
+            before it starts).
     """
 
     def __init__(self, **node_options) -> None:
@@ -47,6 +51,7 @@ class ContactSequenceNode(CountingNode):
         self.robot_name = self.declare_parameter("robot", "talos").value
         self.world_frame = self.declare_parameter("world_frame", "world").value
         scenario = self.declare_parameter("scenario", "").value
+        self.start_delay = float(self.declare_parameter("start_delay", 0.0).value)
         self.sequence_publisher = self.create_publisher(ContactSequenceMsg, TOPIC_SEQUENCE, QOS_LATCHED)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactPlan, TOPIC_PLAN, self.submit, QOS_PLAN)
@@ -94,7 +99,7 @@ class ContactSequenceNode(CountingNode):
         plan_id = requested_id or self._next_id
         self._next_id = max(self._next_id, plan_id) + 1
         sequence = ContactSequence(sequence.robot, sequence.phases, plan_id)
-        start_s = max(now_s(self), not_before_s)
+        start_s = max(now_s(self) + self.start_delay, not_before_s)
         self.sequence_publisher.publish(sequence_to_msg(sequence, start_s, self.world_frame))
         self.active, self.active_start_s = sequence, start_s
         self.accepted += 1
@@ -120,9 +125,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--scenario", default="")
+    parser.add_argument("--start-delay", type=float, default=0.0, help="[s]")
     args, ros_args = parser.parse_known_args(argv)
     return spin_node(ContactSequenceNode, ros_args,
-                     {"robot": args.robot, "scenario": args.scenario})
+                     {"robot": args.robot, "scenario": args.scenario, "start_delay": args.start_delay})
 
 
 if __name__ == "__main__":

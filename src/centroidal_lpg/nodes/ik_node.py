@@ -60,6 +60,7 @@ class IkNode(CountingNode):
         self.rate = float(self.declare_parameter("rate", 100.0).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         self.settings = IkSettings.from_yaml(config) if config else IkSettings.from_yaml()
+        self._set_robot(robot_name)  # before the publishers: their appearance means "ready"
         self.joint_state_publisher = self.create_publisher(JointState, TOPIC_JOINT_STATES, QOS_STREAM)
         self.joint_trajectory_publisher = self.create_publisher(JointTrajectory, TOPIC_JOINT_TRAJECTORY,
                                                                 QOS_STREAM)
@@ -68,7 +69,6 @@ class IkNode(CountingNode):
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         self.create_subscription(CentroidalStateMsg, TOPIC_REFERENCE, self.on_reference, QOS_STREAM)
-        self._set_robot(robot_name)
         self.sequence: ContactSequence | None = None
         self.start_s = 0.0
         self._last_time_s: float | None = None

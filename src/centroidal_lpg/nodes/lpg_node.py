@@ -123,6 +123,11 @@ class LpgNode(CountingNode):
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         use_timer = bool(self.declare_parameter("use_timer", True).value)
         self.settings = OcpSettings.from_yaml(control=self.control)
+        self._horizons: dict[str, RecedingHorizon] = {}
+        self.robot: RobotModel = load_robot(self.robot_name)
+        # Build the OCP before the first tick, and before the publishers exist:
+        # their appearance in the graph tells a runner that the node is ready.
+        self._mpc(self.robot_name)
         self.trajectory_publisher = self.create_publisher(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, QOS_STREAM)
         self.reference_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_REFERENCE, QOS_STREAM)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
@@ -132,12 +137,9 @@ class LpgNode(CountingNode):
         self._lock = threading.Lock()
         self._pending: tuple[ContactSequence, float] | None = None
         self._measured: CentroidalStateMsg | None = None
-        self._horizons: dict[str, RecedingHorizon] = {}
         self.active: ActivePlan | None = None
         self.superseded = 0
         self.reports: list[TickReport] = []
-        self.robot: RobotModel = load_robot(self.robot_name)
-        self._mpc(self.robot_name)  # build the OCP before the first tick, not during it
         if use_timer:
             self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
 
