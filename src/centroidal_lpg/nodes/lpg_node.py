@@ -33,7 +33,7 @@ from ..exceptions import LpgError
 from ..mpc import RecedingHorizon
 from ..ocp import OcpSettings
 from ..robot import RobotModel, load_robot
-from ..trajectory import CentroidalState, CentroidalTrajectory
+from ..trajectory import CentroidalTrajectory
 from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_REFERENCE, TOPIC_SEQUENCE,
                      TOPIC_STATUS, TOPIC_TRAJECTORY, now_s, status_msg)
 from .conversions import (contact_points_world, sequence_from_msg, state_from_msg, state_is_finite,
