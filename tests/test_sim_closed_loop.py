@@ -12,14 +12,15 @@ from centroidal_lpg.robot import load_robot
 from centroidal_lpg.scenario import scenario_from_dict, scenario_path
 from wb_ik.sim import ControllerSettings, Push, Simulator, TrackingController
 from wb_ik.sim.closed_loop import metrics, run
-from wb_ik.sim.reference import PlanReference, com_height_of, initial_configuration, quasi_static_trajectory
+from wb_ik.reference import quasi_static_reference
+from wb_ik.sim.reference import PlanReference, initial_configuration
 
 pytestmark = pytest.mark.slow
 
 
 def flat_walk_steps(count: int):
     """The first ``count`` steps of flat_walk, with 1 s double supports (the
-    quasi-static stand-in plan needs slow weight transfers)."""
+    quasi-static stand-in plan, wb_ik's, needs slow weight transfers)."""
     data = yaml.safe_load(scenario_path("flat_walk").read_text())
     data.update(initial_duration=1.0, support_duration=1.0, final_duration=1.0, steps=data["steps"][:count])
     return scenario_from_dict(data).sequence
@@ -29,7 +30,7 @@ def setup(robot, sequence, settings):
     simulator = Simulator(robot)
     q0 = initial_configuration(robot, sequence)
     simulator.reset(q0)
-    trajectory = quasi_static_trajectory(robot, sequence, com_height_of(robot, q0, ("left_sole", "right_sole")))
+    trajectory = quasi_static_reference(robot, sequence)
     controller = TrackingController(robot, simulator.mj.effort_limit, simulator.mj.joint_damping,
                                     simulator.settings.armature, settings)
     return simulator, controller, trajectory, q0

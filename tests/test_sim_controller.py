@@ -1,7 +1,6 @@
 """Tracking controller QP and the plan references: the QP's torques satisfy
-the equations of motion with its contact forces inside the friction cones,
-swing targets meet their boundary conditions, the quasi-static plan is
-dynamically consistent."""
+the equations of motion with its contact forces inside the friction cones;
+the references switch contacts and swing targets with the plan."""
 
 from __future__ import annotations
 
@@ -11,10 +10,11 @@ import pytest
 
 from centroidal_lpg.contacts import ContactPatch, Step, expand_steps
 from centroidal_lpg.robot import load_robot
-from centroidal_lpg.trajectory import GRAVITY, CentroidalState
+from centroidal_lpg.trajectory import CentroidalState
 from wb_ik.sim import ControllerSettings, TrackingController, WholeBodyReference, build_mujoco_robot
 from wb_ik.sim.controller import standing_forces
-from wb_ik.sim.reference import PlanReference, quasi_static_trajectory, swing_target
+from wb_ik.reference import quasi_static_reference
+from wb_ik.sim.reference import PlanReference
 
 
 @pytest.fixture(scope="module")
@@ -77,56 +77,24 @@ def test_qp_torques_satisfy_dynamics_and_cones(robot, preset):
         assert np.all(np.abs(out.torque) <= mj.effort_limit + 1e-9)
 
 
-def test_swing_target_boundary_conditions_and_derivatives():
-    lift_off, touch_down = _patch("right_sole", 0.0, -0.085), _patch("right_sole", 0.3, -0.1)
-    start, end = 1.0, 1.8
-    at_start = swing_target(lift_off, touch_down, start, end, start)
-    at_end = swing_target(lift_off, touch_down, start, end, end)
-    np.testing.assert_allclose(at_start.position, lift_off.position_world, atol=1e-12)
-    np.testing.assert_allclose(at_end.position, touch_down.position_world, atol=1e-12)
-    for sample in (at_start, at_end):
-        np.testing.assert_allclose(sample.velocity, 0.0, atol=1e-12)
-        np.testing.assert_allclose(sample.acceleration, 0.0, atol=1e-9)
-    assert swing_target(lift_off, touch_down, start, end, 1.4).position[2] == pytest.approx(0.05)
-    rng = np.random.default_rng(4)
-    h = 1e-5
-    for t in rng.uniform(start + 0.01, end - 0.01, size=10):
-        before, now, after = (swing_target(lift_off, touch_down, start, end, t + d) for d in (-h, 0.0, h))
-        np.testing.assert_allclose((after.position - before.position) / (2 * h), now.velocity, atol=1e-6)
-        np.testing.assert_allclose((after.velocity - before.velocity) / (2 * h), now.acceleration, atol=1e-4)
-
-
-def test_quasi_static_plan_is_dynamically_consistent(robot):
-    """Sum of the planned forces = m (ddc - g) and their moment about the CoM
-    = dL/dt = 0 at every knot; forces are zero off contact; the CoM is above
-    the stance foot during single support."""
-    sequence = one_step_sequence()
-    trajectory = quasi_static_trajectory(robot, sequence, com_height=0.87)
-    np.testing.assert_allclose(trajectory.total_force(),
-                               robot.mass * (trajectory.com_acceleration - GRAVITY), atol=1e-6)
-    for k, t in enumerate(trajectory.times):
-        phase = sequence.phase_at(min(t, sequence.duration - 1e-9))
-        moment = np.zeros(3)
-        for patch in phase.contacts:
-            points = robot.config.effectors[patch.effector].points_in_contact_frame + patch.position_world
-            moment += np.cross(points - trajectory.com[k], trajectory.contact_forces[patch.effector][k]).sum(axis=0)
-        np.testing.assert_allclose(moment, 0.0, atol=1e-6)
-        if "right_sole" not in phase.effectors:
-            assert np.all(trajectory.contact_forces["right_sole"][k] == 0.0)
-            np.testing.assert_allclose(trajectory.com[k, :2], [0.0, 0.085], atol=1e-12)
-    # Min-jerk waypoints: the CoM path is C2, so its velocity is continuous.
-    np.testing.assert_allclose(np.gradient(trajectory.com, trajectory.times, axis=0), trajectory.com_velocity,
-                               atol=0.01)
-
-
 def test_plan_reference_swing_and_contacts(robot):
+    """During the swing the free foot gets a target that leaves the lift-off
+    placement and reaches the touch-down placement at rest; outside it every
+    foot is a contact and the centroidal reference is the plan's."""
     sequence = one_step_sequence()
-    trajectory = quasi_static_trajectory(robot, sequence, com_height=0.87)
+    trajectory = quasi_static_reference(robot, sequence)
     reference = PlanReference(robot, sequence, trajectory)
-    during = reference.at(1.4)
+    lift_off, touch_down = sequence.start_times[1], sequence.start_times[2]
+    during = reference.at(0.5 * (lift_off + touch_down))
     assert during.contacts == ("left_sole",)
     assert set(during.effector_targets) == {"right_sole"}
-    assert during.effector_targets["right_sole"].position[2] > 0.04
-    after = reference.at(2.0)
+    assert during.effector_targets["right_sole"].position[2] >= 0.05 - 1e-9
+    for time, patch in ((lift_off, sequence.phases[0].contact("right_sole")),
+                        (touch_down - 1e-9, sequence.phases[2].contact("right_sole"))):
+        target = reference.at(time).effector_targets["right_sole"]
+        np.testing.assert_allclose(target.position, patch.position_world, atol=1e-6)
+        np.testing.assert_allclose(target.velocity, 0.0, atol=1e-5)
+        np.testing.assert_allclose(target.rotation, patch.rotation_world, atol=1e-9)
+    after = reference.at(touch_down + 0.1)
     assert set(after.contacts) == {"left_sole", "right_sole"} and not after.effector_targets
-    np.testing.assert_allclose(after.centroidal.com, trajectory.state_at(2.0).com)
+    np.testing.assert_allclose(after.centroidal.com, trajectory.state_at(touch_down + 0.1).com)

@@ -31,13 +31,17 @@ class EffectorTarget:
         position: Frame origin [m], (3,).
         velocity: [m/s], (3,).
         acceleration: [m/s^2], (3,).
-        rotation: Frame orientation, (3, 3) (angular velocity target 0).
+        rotation: Frame orientation (frame -> world), (3, 3).
+        angular_velocity: [rad/s], (3,).
+        angular_acceleration: [rad/s^2], (3,).
     """
 
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
     rotation: np.ndarray
+    angular_velocity: np.ndarray
+    angular_acceleration: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -299,7 +303,8 @@ class TrackingController:
                 desired[:3] = (target.acceleration + s.effector_stiffness * (target.position - placement.translation)
                                + s.effector_damping * (target.velocity - twist[:3]))
                 rotation_error = pin.log3(target.rotation @ placement.rotation.T)
-                desired[3:] = s.effector_stiffness * rotation_error - s.effector_damping * twist[3:]
+                desired[3:] = (target.angular_acceleration + s.effector_stiffness * rotation_error
+                               + s.effector_damping * (target.angular_velocity - twist[3:]))
                 hessian[:nv, :nv] += s.effector_weight * jacobian.T @ jacobian
                 gradient[:nv] -= s.effector_weight * jacobian.T @ (desired - drift)
         if s.momentum_weight > 0:

@@ -11,7 +11,7 @@ about its frame origin and one point force at its centre of pressure) and
 ``/clock`` (the simulation time, for nodes run with use_sim_time).
 
 Without a sequence it holds the reference posture; when ``plan_source`` is
-``quasi_static`` it tracks the stand-in plan of :mod:`.reference` instead of
+``quasi_static`` it tracks wb_ik's quasi-static stand-in plan instead of
 waiting for the LPG. Time is injectable: with ``use_timer = false`` the owner
 calls :meth:`SimNode.advance`; otherwise a wall-clock timer advances the
 simulation by one publish period per period.
@@ -41,7 +41,8 @@ from centroidal_lpg.trajectory import CentroidalState
 
 from .controller import ControllerSettings, TrackingController, WholeBodyReference, standing_forces
 from .model import SimSettings
-from .reference import PlanReference, com_height_of, initial_configuration, quasi_static_trajectory
+from ..reference import quasi_static_reference
+from .reference import PlanReference, initial_configuration
 from .simulator import ContactWrench, MeasuredState, Push, Simulator
 
 TOPIC_PUSH = "push"
@@ -113,8 +114,7 @@ class SimNode(CountingNode):
             self.simulator.reset(self.q_posture)
         self.sequence, self.start_s = sequence, start_s
         if self.plan_source == "quasi_static":
-            height = com_height_of(self.robot, self.q_posture, tuple(sequence.phases[0].effectors))
-            trajectory = quasi_static_trajectory(self.robot, sequence, height)
+            trajectory = quasi_static_reference(self.robot, sequence)
             self.plan = PlanReference(self.robot, sequence, trajectory, posture=self.q_posture)
         else:
             self.plan = None
