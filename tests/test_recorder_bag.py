@@ -143,6 +143,17 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         ensure_type(store, "lpg_msgs/msg/SolverStatus")
         assert [store.deserialize_cdr(r[3], "lpg_msgs/msg/SolverStatus").iterations for r in records] \
             == list(range(50))
+        # repair: a closed bag with the same messages, QoS and type hash
+        from centroidal_lpg.bag.repair import repair_bag
+
+        repaired, copied = repair_bag(first)
+        assert copied == len(list(stream_mcap(next(first.glob("*.mcap")))))
+        assert [m.iterations for _, m in read_messages(repaired, ["/lpg/status"])["/lpg/status"]] == list(range(50))
+        assert "reliable/volatile" in {t.topic: t for t in topics(repaired)}["/lpg/status"].qos
+        metadata = yaml.safe_load((repaired / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        entry = {t["topic_metadata"]["name"]: t for t in metadata["topics_with_message_count"]}
+        assert entry["/lpg/status"]["topic_metadata"]["type_description_hash"] == \
+            str(source.get_publishers_info_by_topic("/lpg/status")[0].topic_type_hash)
         # restart: a new bag next to the old one, closed properly on SIGINT
         recorder = subprocess.Popen(command, env=env)
         wait_until(lambda: (tmp_path / "run_2").is_dir(), timeout_s=30)

@@ -1,4 +1,4 @@
-"""``python -m centroidal_lpg.bag info|plot|replay|check <bag>``.
+"""``python -m centroidal_lpg.bag info|plot|replay|check|repair <bag>``.
 
 * ``info``: topics, counts, rates, QoS, plus the run summary (solve times,
   CoM tracking, plan ids);
@@ -8,7 +8,9 @@
   (``--rate`` speed factor, ``--topics`` subset);
 * ``check``: the centroidal dynamics residual m (c'' - g) - sum f of the
   recorded references, and how many messages a streaming read of the MCAP
-  files finds (also works on a bag whose recorder was killed).
+  files finds (also works on a bag whose recorder was killed);
+* ``repair``: copies what a killed recorder left into a closed bag
+  ``<bag>_repaired`` (metadata.yaml, summary, index).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.bag", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    for name in ("info", "plot", "replay", "check"):
+    for name in ("info", "plot", "replay", "check", "repair"):
         sub = commands.add_parser(name)
         sub.add_argument("bag", type=Path)
         if name == "plot":
@@ -34,6 +36,12 @@ def main(argv: list[str] | None = None) -> int:
         if name == "check":
             sub.add_argument("--robot", default="talos")
     args = parser.parse_args(argv)
+    if args.command == "repair":
+        from .repair import repair_bag
+
+        out, count = repair_bag(args.bag)
+        print(f"copied {count} messages into {out}")
+        return 0
     if args.command == "check":
         from .analysis import dynamics_residuals
         from .reader import read_messages, stream_mcap

@@ -74,26 +74,56 @@ def raw_messages(path: Path | str) -> Iterator[tuple[str, str, int, bytes, list]
                    list(getattr(connection.ext, "offered_qos_profiles", [])))
 
 
-def stream_mcap(mcap_path: Path | str) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, schema name, log time [ns], CDR bytes) of every complete
-    message in an MCAP file, also a truncated one (stops at the cut)."""
+@dataclass(frozen=True)
+class StreamedMessage:
+    """One message of a streaming MCAP read.
+
+    Attributes:
+        topic: Channel topic.
+        type_name: Schema name, e.g. ``lpg_msgs/msg/SolverStatus``.
+        definition: Schema text (the full ``ros2msg`` definition).
+        channel_metadata: Channel metadata (rosbag2 stores ``offered_qos_profiles``).
+        log_time_ns: Receive time [ns].
+        data: CDR bytes.
+    """
+
+    topic: str
+    type_name: str
+    definition: str
+    channel_metadata: dict[str, str]
+    log_time_ns: int
+    data: bytes
+
+
+def stream_mcap_messages(mcap_path: Path | str) -> Iterator[StreamedMessage]:
+    """Every complete message of an MCAP file, also a truncated one (stops at the cut)."""
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, int]] = {}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
     with open(mcap_path, "rb") as stream:
         # Record by record: the summary a killed writer never wrote is not needed.
         records = StreamReader(stream, skip_magic=False, emit_chunks=False).records
         try:
             for record in records:
                 if isinstance(record, Schema):
-                    schemas[record.id] = record.name
+                    schemas[record.id] = record
                 elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, record.schema_id)
+                    channels[record.id] = record
                 elif isinstance(record, Message) and record.channel_id in channels:
-                    topic, schema_id = channels[record.channel_id]
-                    yield topic, schemas.get(schema_id, ""), record.log_time, bytes(record.data)
+                    channel = channels[record.channel_id]
+                    schema = schemas.get(channel.schema_id)
+                    yield StreamedMessage(channel.topic, schema.name if schema else "",
+                                          schema.data.decode() if schema else "", dict(channel.metadata),
+                                          record.log_time, bytes(record.data))
         except (McapError, EOFError, ValueError):
             return
+
+
+def stream_mcap(mcap_path: Path | str) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, type, receive time [ns], CDR bytes) of every complete message
+    of an MCAP file, also a truncated one."""
+    for message in stream_mcap_messages(mcap_path):
+        yield message.topic, message.type_name, message.log_time_ns, message.data
