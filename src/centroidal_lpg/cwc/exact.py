@@ -26,6 +26,10 @@ SLACK_FLOOR = -1.0
 """Lower bound on the uniform cone slack t in ``margin`` (keeps it bounded when
 internal forces can grow without limit, e.g. hands pushing on opposite walls)."""
 
+OFF_SPAN_TOLERANCE = 1e-6
+"""Largest relative distance ``||w - P w|| / ||w||`` of a wrench to the span of
+the contact wrenches still treated as in the span (and projected on it)."""
+
 EXTENT_CAP = 1e6
 """Upper bound on ray extents (relative to ``||w0||``): larger means unbounded."""
 
@@ -97,7 +101,7 @@ class ExactCwc:
         norm = np.linalg.norm(wrench)
         if norm == 0.0:
             return 1.0
-        if self.off_span(wrench) > SPAN_TOLERANCE ** 0.5:
+        if self.off_span(wrench) > OFF_SPAN_TOLERANCE:
             return -np.inf
         target = self.basis @ (self.basis.T @ wrench) / norm
         size = 3 * self.contacts.size
@@ -132,7 +136,7 @@ class ExactCwc:
         size = 3 * self.contacts.size
         if norm == 0.0:
             return ForceDistribution(np.zeros((self.contacts.size, 3)), 0.0)
-        if self.off_span(wrench) > SPAN_TOLERANCE ** 0.5:
+        if self.off_span(wrench) > OFF_SPAN_TOLERANCE:
             return None
         target = self.basis @ (self.basis.T @ wrench) / norm
         matrix = np.vstack([self.wrench_map, -self.cone_rows])
