@@ -270,3 +270,67 @@ def test_wrench_span_ranks():
     collinear = make_contact_set([[0, 0, 0], [1, 0, 0], [2, 0, 0]], np.tile(UP, (3, 1)), 0.5)
     assert wrench_span(wrench_rays(collinear)).shape[1] == 5
     assert wrench_span(wrench_rays(talos_stance(2).contacts)).shape[1] == 6
+
+
+def test_ray_extent_is_where_the_margin_vanishes(built):
+    rng = np.random.default_rng(6)
+    for name in ("talos 3", "two points"):
+        contacts, cone, exact = built[name]
+        origin = cone.direction_wrench
+        for _ in range(5):
+            direction = cone.basis @ rng.normal(size=cone.rank)
+            for alpha in (1.0, 0.3):
+                extent = cone.ray_extent(origin, direction, alpha)
+                if np.isinf(extent):
+                    assert cone.contains(origin + 1e3 * direction, alpha)
+                    continue
+                assert cone.margin(origin + extent * direction, alpha) == pytest.approx(0.0, abs=1e-9)
+                assert cone.contains(origin + 0.99 * extent * direction, alpha)
+                assert not cone.contains(origin + 1.01 * extent * direction, alpha)
+        direction = cone.basis @ rng.normal(size=cone.rank)
+        extent = exact.ray_extent(origin, direction)
+        assert exact.contains(origin + 0.99 * extent * direction)
+        assert not exact.contains(origin + 1.02 * extent * direction)
+
+
+def test_casadi_margin_is_reachable_from_the_class(built):
+    _, cone, _ = built["talos 2"]
+    z6 = np.arange(6.0)
+    assert float(QuadraticCwc.casadi_margin(z6, *cone.padded(), 0.3, 0.0)) == \
+        pytest.approx(cone.margin(cone.padded()[0] @ z6, 0.3))
+
+
+def test_talos_stances_use_the_sole_geometry():
+    sole = load_robot_config("talos").effectors["left_sole"]
+    two = talos_stance(2)
+    assert two.contacts.size == 8
+    left = two.contacts.points_world[:4]
+    assert np.ptp(left[:, 0]) == pytest.approx(2 * sole.half_length, abs=1e-3)
+    assert np.ptp(left[:, 1]) == pytest.approx(2 * sole.half_width, abs=1e-3)
+    np.testing.assert_allclose(two.contacts.normals_world, np.tile(UP, (8, 1)), atol=1e-2)
+    four = talos_stance(4)
+    assert four.contacts.size == 10
+    np.testing.assert_allclose(four.contacts.reference_point, four.com_world)
+    assert four.gravity_wrench[2] == pytest.approx(four.mass * 9.81)
+
+
+def test_alpha_rows_order_the_scalings():
+    from centroidal_lpg.cwc.analysis import alpha_rows, cross_section, polygon_area
+
+    radius = np.full(360, 2.0)
+    assert polygon_area(radius, 2 * np.pi * np.arange(360) / 360) == pytest.approx(np.pi * 4.0, rel=1e-3)
+    stance = talos_stance(2)
+    cone = cone_of(stance.contacts)
+    exact = ExactCwc(stance.contacts)
+    linear = linear_cwc(stance.contacts.points_world, stance.contacts.normals_world, stance.contacts.mu,
+                        stance.contacts.reference_point)
+    alphas = (1.0, 0.5, 0.2)
+    section = cross_section(cone, exact, linear, stance.gravity_wrench, alphas, directions=24)
+    # the linear section is inside the exact one, which is inside the outer one
+    assert (section.linear <= section.exact * (1 + 1e-6)).all()
+    assert (section.exact <= section.quadratic[1.0] * (1 + 1e-6)).all()
+    rows = alpha_rows(cone, exact, section, alphas, boundary_samples=20, volume_samples=100, seed=0)
+    assert [row.alpha for row in rows] == list(alphas)
+    assert rows[0].inside_fraction == 0.0 and rows[-1].inside_fraction == 1.0
+    assert rows[0].volume_ratio > 1.0 > rows[1].volume_ratio > rows[2].volume_ratio
+    assert rows[-1].section_inside_fraction == 1.0

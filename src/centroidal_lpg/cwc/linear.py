@@ -66,6 +66,11 @@ class LinearCwc:
     arithmetic: str
 
     @property
+    def H(self) -> np.ndarray:  # noqa: N802 (the paper's and the issue's name)
+        """The inequality matrix, ``H w <= 0`` (same as ``inequalities``)."""
+        return self.inequalities
+
+    @property
     def inequality_count(self) -> int:
         """Number m of inequalities (facets)."""
         return len(self.inequalities)

@@ -40,6 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .casadi_form import casadi_margin
 from .direction import antipodal_direction, initial_direction, plane_basis
 from .ellipsoid import DEFAULT_TOLERANCE, Ellipsoid, minimum_volume_ellipsoid
 from .rays import ContactSet, make_contact_set, wrench_rays, wrench_span
@@ -89,6 +90,9 @@ class QuadraticCwc:
     outer_inflation: float
     direction_updates: int
     ellipsoid_iterations: int
+
+    casadi_margin = staticmethod(casadi_margin)
+    """``casadi_form.casadi_margin``, reachable from the class too."""
 
     @property
     def rank(self) -> int:
