@@ -6,14 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 from centroidal_lpg.robot import load_robot
-from centroidal_lpg.scenario import scenario_from_dict, scenario_path
-from wb_ik.sim import ControllerSettings, Push, Simulator, TrackingController
-from wb_ik.sim.closed_loop import metrics, run
 from wb_ik.reference import quasi_static_reference
-from wb_ik.sim.reference import PlanReference, initial_configuration
+from wb_ik.sim import Push
+from wb_ik.sim.closed_loop import Experiment, metrics, retimed_scenario, survived
 
 pytestmark = pytest.mark.slow
 
@@ -21,27 +18,14 @@ pytestmark = pytest.mark.slow
 def flat_walk_steps(count: int):
     """The first ``count`` steps of flat_walk, with 1 s double supports (the
     quasi-static stand-in plan, wb_ik's, needs slow weight transfers)."""
-    data = yaml.safe_load(scenario_path("flat_walk").read_text())
-    data.update(initial_duration=1.0, support_duration=1.0, final_duration=1.0, steps=data["steps"][:count])
-    return scenario_from_dict(data).sequence
-
-
-def setup(robot, sequence, settings):
-    simulator = Simulator(robot)
-    q0 = initial_configuration(robot, sequence)
-    simulator.reset(q0)
-    trajectory = quasi_static_reference(robot, sequence)
-    controller = TrackingController(robot, simulator.mj.effort_limit, simulator.mj.joint_damping,
-                                    simulator.settings.armature, settings)
-    return simulator, controller, trajectory, q0
+    return retimed_scenario("flat_walk", 1.0, count)
 
 
 def test_short_walk_tracks_the_plan():
     robot = load_robot("talos")
     sequence = flat_walk_steps(2)
-    simulator, controller, trajectory, q0 = setup(robot, sequence, ControllerSettings.task_space())
-    log = run(simulator, controller, PlanReference(robot, sequence, trajectory, posture=q0), sequence.duration)
-    result = metrics(log, sequence, sequence.duration, simulator.timestep)
+    experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence))
+    log, result = experiment.closed_loop()
     assert result.completed
     assert result.max_com_error < 0.05
     assert result.max_foot_slip < 0.02
@@ -55,29 +39,12 @@ def test_short_walk_tracks_the_plan():
 def test_push_in_single_support_closed_vs_open_loop():
     robot = load_robot("talos")
     sequence = flat_walk_steps(1)
-    single_support_start = sequence.start_times[1]
-    push = Push(np.array([0.0, 200.0, 0.0]), single_support_start + 0.3, 0.1)  # 20 N s, lateral
-
-    simulator, closed, trajectory, q0 = setup(robot, sequence, ControllerSettings.task_space())
-    nominal = run(simulator, closed, PlanReference(robot, sequence, trajectory, posture=q0), sequence.duration)
-    assert metrics(nominal, sequence, sequence.duration, simulator.timestep).completed
-
-    simulator.reset(q0)
-    closed_log = run(simulator, closed, PlanReference(robot, sequence, trajectory, posture=q0),
-                     sequence.duration, pushes=(push,))
-    closed_result = metrics(closed_log, sequence, sequence.duration, simulator.timestep)
-
-    # Open loop: replay the unpushed run's whole-body motion and forces,
-    # without feedback on the measured centroidal state.
-    open_controller = TrackingController(robot, simulator.mj.effort_limit, simulator.mj.joint_damping,
-                                         simulator.settings.armature, ControllerSettings.joint_space())
-    simulator.reset(q0)
-    open_log = run(simulator, open_controller,
-                   PlanReference(robot, sequence, trajectory, joints=nominal.joint_trajectory()),
-                   sequence.duration, pushes=(push,))
-    open_result = metrics(open_log, sequence, sequence.duration, simulator.timestep)
-
-    assert closed_result.completed
-    assert closed_result.final_com_error < 0.02
-    assert closed_result.max_foot_slip < 0.02
-    assert (not open_result.completed) or open_result.max_com_error > 2 * closed_result.max_com_error
+    experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence))
+    assert survived(metrics(experiment.nominal, sequence, sequence.duration, experiment.simulator.timestep))
+    push = Push(np.array([0.0, 200.0, 0.0]), sequence.start_times[1] + 0.3, 0.1)  # 20 N s, lateral
+    _, closed = experiment.closed_loop((push,))
+    _, open_ = experiment.open_loop((push,))
+    assert survived(closed)
+    assert closed.final_com_error < 0.02
+    assert closed.max_foot_slip < 0.02
+    assert (not open_.completed) or open_.max_com_error > 2 * closed.max_com_error

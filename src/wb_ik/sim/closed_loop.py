@@ -13,12 +13,16 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
+import yaml
 
 from centroidal_lpg.contacts import ContactSequence
+from centroidal_lpg.exceptions import PlanError
+from centroidal_lpg.robot import RobotModel
+from centroidal_lpg.scenario import scenario_from_dict, scenario_path
 from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
 
-from .controller import TrackingController
-from .reference import JointTrajectory, PlanReference
+from .controller import ControllerSettings, TrackingController
+from .reference import JointTrajectory, PlanReference, initial_configuration
 from .simulator import MeasuredState, Push, Simulator
 
 FALL_HEIGHT_RATIO = 0.6
@@ -57,6 +61,7 @@ class RunLog:
         replans: Number of re-plans.
         replan_failures: Re-plans that returned nothing.
         wall_time_s: Wall time of the run [s].
+        cpu_time_s: CPU time of this process during the run [s].
         controller_time_s: Wall time spent in the controller [s].
         planner_time_s: Wall time spent re-planning [s].
     """
@@ -76,6 +81,7 @@ class RunLog:
     replans: int = 0
     replan_failures: int = 0
     wall_time_s: float = 0.0
+    cpu_time_s: float = 0.0
     controller_time_s: float = 0.0
     planner_time_s: float = 0.0
 
@@ -101,6 +107,8 @@ class RunMetrics:
         max_placement_error: Largest horizontal distance between a touch-down
             and the planned placement [m].
         realtime_factor: Simulated time / wall time [-].
+        realtime_factor_cpu: Simulated time / CPU time [-] (what the wall
+            ratio would be on an unshared core).
         physics_rate: Physics steps per simulated second [Hz].
     """
 
@@ -110,6 +118,7 @@ class RunMetrics:
     max_foot_slip: float
     max_placement_error: float
     realtime_factor: float
+    realtime_factor_cpu: float
     physics_rate: float
 
 
@@ -142,7 +151,7 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
     initial_height = simulator.measure().centroidal.com[2]
     steps = int(round(duration / simulator.timestep))
     steps_per_tick = max(1, int(round(replan_period / simulator.timestep)))
-    start = wall_clock.perf_counter()
+    start, start_cpu = wall_clock.perf_counter(), wall_clock.process_time()
     for k in range(steps):
         measured = simulator.measure()
         if replanner is not None and k > 0 and k % steps_per_tick == 0:
@@ -178,6 +187,7 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
             break
         simulator.step(output.torque)
     log.wall_time_s = wall_clock.perf_counter() - start
+    log.cpu_time_s = wall_clock.process_time() - start_cpu
     return log
 
 
@@ -212,4 +222,91 @@ def metrics(log: RunLog, sequence: ContactSequence, duration: float, timestep: f
     sim_time = log.times[-1] - log.times[0] + timestep if log.times else 0.0
     completed = not log.fell and sim_time >= duration - 2 * timestep
     return RunMetrics(completed, float(error.max()), float(error[-1]), slip, placement,
-                      sim_time / log.wall_time_s if log.wall_time_s > 0 else float("nan"), 1.0 / timestep)
+                      sim_time / log.wall_time_s if log.wall_time_s > 0 else float("nan"),
+                      sim_time / log.cpu_time_s if log.cpu_time_s > 0 else float("nan"), 1.0 / timestep)
+
+
+def survived(result: RunMetrics, final_com_tolerance: float = 0.05, placement_tolerance: float = 0.05) -> bool:
+    """The robot kept walking: no fall, it ends where the plan ends (CoM
+    within ``final_com_tolerance`` [m]) with every touch-down within
+    ``placement_tolerance`` [m] of its planned placement."""
+    return (result.completed and result.final_com_error < final_com_tolerance
+            and result.max_placement_error < placement_tolerance)
+
+
+def retimed_scenario(name: str, support_duration: float, steps: int | None = None) -> ContactSequence:
+    """A scenario's footsteps with every double support (the first included)
+    lasting ``support_duration`` [s], optionally only its first ``steps``
+    steps; the quasi-static stand-in plan needs slow weight transfers."""
+    data = yaml.safe_load(scenario_path(name).read_text())
+    if "steps" not in data:
+        raise PlanError("bad_field", f"scenario '{name}' has explicit phases, not footsteps: cannot retime it")
+    data.update(initial_duration=max(support_duration, float(data.get("initial_duration", 0.0))),
+                support_duration=support_duration,
+                final_duration=max(support_duration, float(data.get("final_duration", 0.0))))
+    if steps is not None:
+        data["steps"] = data["steps"][:steps]
+    return scenario_from_dict(data, name).sequence
+
+
+class Experiment:
+    """One plan run in simulation many times: closed loop (the task-space
+    controller on the measured centroidal state, re-planned every tick when
+    a re-planner is given) or open loop (joint-space replay of the unpushed
+    closed-loop run's whole-body motion, no centroidal feedback).
+
+    Args:
+        robot: The robot.
+        sequence: Contact sequence.
+        trajectory: Centroidal plan.
+        simulator: Simulator to reuse (default: a new one at 500 Hz).
+        replanner_factory: Builds a fresh :class:`Replanner` for each
+            closed-loop run (None: track the original plan).
+        replan_period: LPG tick [s].
+    """
+
+    def __init__(self, robot: RobotModel, sequence: ContactSequence, trajectory: CentroidalTrajectory,
+                 simulator: Simulator | None = None,
+                 replanner_factory: Callable[[], Replanner] | None = None, replan_period: float = 0.1) -> None:
+        self.robot = robot
+        self.sequence = sequence
+        self.trajectory = trajectory
+        self.simulator = simulator or Simulator(robot)
+        self.q0 = initial_configuration(robot, sequence)
+        self.replanner_factory = replanner_factory
+        self.replan_period = replan_period
+        mj = self.simulator.mj
+        armature = self.simulator.settings.armature
+        self.closed_controller = TrackingController(robot, mj.effort_limit, mj.joint_damping, armature,
+                                                    ControllerSettings.task_space())
+        self.open_controller = TrackingController(robot, mj.effort_limit, mj.joint_damping, armature,
+                                                  ControllerSettings.joint_space())
+        self._nominal: RunLog | None = None
+
+    def _metrics(self, log: RunLog) -> RunMetrics:
+        return metrics(log, self.sequence, self.sequence.duration, self.simulator.timestep)
+
+    def closed_loop(self, pushes: tuple[Push, ...] = ()) -> tuple[RunLog, RunMetrics]:
+        """Run the plan in closed loop."""
+        self.simulator.reset(self.q0)
+        replanner = self.replanner_factory() if self.replanner_factory is not None else None
+        log = run(self.simulator, self.closed_controller,
+                  PlanReference(self.robot, self.sequence, self.trajectory, posture=self.q0),
+                  self.sequence.duration, pushes, replanner, self.replan_period)
+        return log, self._metrics(log)
+
+    @property
+    def nominal(self) -> RunLog:
+        """The unpushed closed-loop run (computed once)."""
+        if self._nominal is None:
+            self._nominal = self.closed_loop()[0]
+        return self._nominal
+
+    def open_loop(self, pushes: tuple[Push, ...] = ()) -> tuple[RunLog, RunMetrics]:
+        """Replay the nominal run's whole-body motion and forces in open loop."""
+        joints = self.nominal.joint_trajectory()
+        self.simulator.reset(self.q0)
+        log = run(self.simulator, self.open_controller,
+                  PlanReference(self.robot, self.sequence, self.trajectory, joints=joints),
+                  self.sequence.duration, pushes)
+        return log, self._metrics(log)
