@@ -1,0 +1,101 @@
+"""Run a scenario in MuJoCo, without ROS.
+
+    python -m wb_ik.sim [--scenario flat_walk] [--support-duration 1.0] [--steps N]
+                        [--loop closed|open] [--replan] [--push FX,FY,FZ@T] [--plot out.png]
+
+The centroidal plan is wb_ik's quasi-static reference (slow double supports,
+hence ``--support-duration``); ``--replan`` adds the centroidal OCP in
+receding horizon from the measured state every 0.1 s (slow: one solve per
+tick). Prints the run's metrics; ``--plot`` saves the CoM and feet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from centroidal_lpg.robot import load_robot
+
+from ..reference import quasi_static_reference
+from .closed_loop import Experiment, RunLog, retimed_scenario, survived
+from .replan import OcpReplanner
+from .simulator import Push
+
+
+def parse_push(text: str, duration: float) -> Push:
+    """``FX,FY,FZ@T`` -> a push of that force [N] from T [s] for ``duration`` [s]."""
+    force, _, start = text.partition("@")
+    values = np.array([float(v) for v in force.split(",")])
+    if values.shape != (3,) or not start:
+        raise argparse.ArgumentTypeError(f"push '{text}' is not FX,FY,FZ@T")
+    return Push(values, float(start), duration)
+
+
+def save_plot(log: RunLog, path: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (top, side) = plt.subplots(1, 2, figsize=(11, 4))
+    com, plan = np.array(log.com), np.array(log.com_original)
+    top.plot(plan[:, 0], plan[:, 1], "k--", label="planned CoM")
+    top.plot(com[:, 0], com[:, 1], label="measured CoM")
+    for name, positions in log.effector_positions.items():
+        p = np.array(positions)
+        top.plot(p[:, 0], p[:, 1], ":", label=name)
+    top.set_xlabel("x [m]")
+    top.set_ylabel("y [m]")
+    top.axis("equal")
+    top.legend(fontsize=8)
+    side.plot(log.times, plan[:, 1], "k--", label="planned CoM y")
+    side.plot(log.times, com[:, 1], label="measured CoM y")
+    side.plot(log.times, com[:, 0] - plan[:, 0], label="CoM x error")
+    side.set_xlabel("time [s]")
+    side.set_ylabel("[m]")
+    side.legend(fontsize=8)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="flat_walk")
+    parser.add_argument("--support-duration", type=float, default=1.0, help="double supports [s]")
+    parser.add_argument("--steps", type=int, default=None, help="only the first N steps")
+    parser.add_argument("--loop", choices=("closed", "open"), default="closed")
+    parser.add_argument("--replan", action="store_true", help="closed loop re-plans with the OCP")
+    parser.add_argument("--push", action="append", default=[], help="FX,FY,FZ@T (world, N, s)")
+    parser.add_argument("--push-duration", type=float, default=0.1)
+    parser.add_argument("--plot", default="", help="PNG of the CoM and feet")
+    args = parser.parse_args(argv)
+
+    robot = load_robot("talos")
+    sequence = retimed_scenario(args.scenario, args.support_duration, args.steps)
+    factory = None
+    if args.replan:
+        ocp = OcpReplanner.build_ocp(robot)
+        factory = lambda: OcpReplanner(robot, sequence, ocp)  # noqa: E731
+    experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence), replanner_factory=factory)
+    pushes = tuple(parse_push(p, args.push_duration) for p in args.push)
+    log, result = experiment.closed_loop(pushes) if args.loop == "closed" else experiment.open_loop(pushes)
+    print(f"{args.scenario}: {len(sequence.phases)} phases, {sequence.duration:.2f} s, {args.loop} loop"
+          + (f", {log.replans} re-plans ({log.replan_failures} failed)" if args.replan else ""))
+    print(f"  survived: {survived(result)} (fell: {log.fell}"
+          + (f" at {log.fall_time:.2f} s" if log.fell else "") + ")")
+    print(f"  CoM error max {100 * result.max_com_error:.1f} cm, final {100 * result.final_com_error:.1f} cm; "
+          f"foot slip max {1000 * result.max_foot_slip:.1f} mm; touch-down error max "
+          f"{1000 * result.max_placement_error:.1f} mm")
+    print(f"  physics {result.physics_rate:.0f} Hz, real-time factor {result.realtime_factor:.2f} wall, "
+          f"{result.realtime_factor_cpu:.2f} CPU")
+    if args.plot:
+        save_plot(log, args.plot, f"TALOS {args.scenario}, {args.loop} loop")
+        print(f"  plot: {args.plot}")
+    return 0 if survived(result) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
