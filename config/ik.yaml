@@ -16,7 +16,7 @@ com:                         # PD on c, dc/dt plus the reference d2c/dt2
 angular_momentum:            # L_c through the centroidal momentum matrix: dL = A_g,ang a + (dA_g v)_ang
   weight: 0.02             # small: L = 0 with a swinging leg would need violent arm motions
   kd: 10.0                   # [1/s] on L_ref - L (L is already a velocity)
-trunk:                       # base roll and pitch held upright (yaw is left to the feet and the posture)
+trunk:                       # base level, facing the mean heading (yaw) of the effectors' targets
   weight: 10.0
   kp: 100.0
   kd: 20.0
@@ -41,8 +41,9 @@ swing_shape:
 initial_configuration:       # first-order IK that places the first phase's contacts; CoM, trunk
   max_iterations: 200        # and posture weighted by weight * kp above, so that the result is
   contact_tolerance: 1.0e-8  # [m, rad]     an equilibrium of the IK at rest
-  com_tolerance: 1.0e-5      # [m]
-  damping: 1.0e-4            # Levenberg-Marquardt weight on ||dq||^2
+  com_tolerance: 1.0e-4      # [m] (the posture pulls the equilibrium ~0.01 mm off)
+  step_tolerance: 1.0e-9     # [rad, m] converged when no coordinate moves more
+  damping: 1.0e-4            # Levenberg-Marquardt weight on ||dq||^2 (plus the current cost)
 feasibility:                 # thresholds of the whole-body feasibility report
   com_rms_max: 0.01          # [m]
   contact_drift_max: 0.001   # [m]

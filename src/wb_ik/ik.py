@@ -7,7 +7,8 @@ Each control step solves one dense QP over the generalised acceleration a:
            l <= a_j <= u                                joint position and velocity limits
 
 with tasks for the CoM, the angular momentum (centroidal momentum matrix),
-the base's roll and pitch, the swinging effectors and the posture. The
+the base orientation (level, facing the mean heading of the effectors'
+targets), the swinging effectors and the posture. The
 state is then integrated at constant acceleration over the step:
 ``q+ = q (+) (v + a dt / 2) dt``, ``v+ = v + a dt``.
 """
@@ -28,12 +29,13 @@ from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
 from .exceptions import IkError
 from .feasibility import UNBOUNDED, FeasibilityReport, JointLimits, feasibility_report
 from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, placement_error,
-                         update_kinematics, upright_error)
+                         heading_yaw, level_error, update_kinematics)
 from .settings import IkSettings
 from .swing import ContactInterval, ContactSchedule, SwingTrajectory, swing_trajectory
 
 ROOT_FRAME = "root_joint"
 """Frame of the free-flyer joint (the base)."""
+
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,7 @@ class _Effector:
     name: str
     frame_id: int
     dim: int  # 6 for planar soles (position and orientation), 3 for point contacts
+    footprint: np.ndarray  # contact points in the effector frame [m], shape (P, 3)
 
 
 class WholeBodyIk:
@@ -111,7 +114,8 @@ class WholeBodyIk:
         nv = self.model.nv
         self.limits = JointLimits.from_model(self.model, self.settings.robots.get(robot_model.config.name))
         self._effectors = [
-            _Effector(name, robot_model.frame_ids[name], 6 if config.kind == "planar" else 3)
+            _Effector(name, robot_model.frame_ids[name], 6 if config.kind == "planar" else 3,
+                      config.points_in_contact_frame)
             for name, config in robot_model.config.effectors.items()]
         self._root_frame = self.model.getFrameId(ROOT_FRAME)
         # The SRDF posture may sit on a limit (TALOS's grippers): move it inside the margins.
@@ -120,7 +124,7 @@ class WholeBodyIk:
         limited = self.limits.q_index >= 0
         self.q_posture[self.limits.q_index[limited]] = np.clip(
             self.q_posture[self.limits.q_index[limited]], low[limited], high[limited])
-        max_rows = 3 + 3 + 2 + sum(e.dim for e in self._effectors)
+        max_rows = 3 + 3 + 3 + sum(e.dim for e in self._effectors)
         self._cost_rows = np.zeros((max_rows, nv))
         self._cost_targets = np.zeros(max_rows)
         self._eq_rows = np.zeros((sum(e.dim for e in self._effectors), nv))
@@ -129,6 +133,11 @@ class WholeBodyIk:
         self._limit_rows = np.zeros((n_in, nv))
         self._limit_rows[np.arange(n_in), self.limits.v_index] = 1.0
         self._identity = np.eye(nv)
+        # Torque-aware regularisation: (M_jj a_j / effort_j)^2 approximates (tau_j / effort_j)^2,
+        # with the joint-space inertia of the reference posture.
+        inertia = np.diag(pin.crba(self.model, self.model.createData(), robot_model.q_reference))
+        self._torque_weights = self.settings.qp.torque_weight * (
+            inertia[self.limits.v_index] / np.where(self.limits.effort > 0, self.limits.effort, np.inf)) ** 2
         self._qps: dict[int, proxqp.dense.QP] = {}
         self.q = self.q_posture.copy()
         self.v = np.zeros(nv)
@@ -207,15 +216,9 @@ class WholeBodyIk:
             desired = reference.angular_momentum_rate + gains.kd * (reference.angular_momentum - momentum.rate)
             add_cost("angular_momentum", gains.weight, momentum.jacobian, desired - momentum.drift)
 
-        gains = settings.trunk
-        if gains.weight > 0:
-            base = frame_task(model, data, self._root_frame)
-            error = upright_error(data.oMf[self._root_frame].rotation)
-            desired = gains.kp * error - gains.kd * base.rate[3:5]
-            add_cost("trunk", gains.weight, base.jacobian[3:5], desired - base.drift[3:5])
-
         n_eq = 0
         eq_blocks: list[tuple[str, int, int]] = []
+        target_rotations: list[np.ndarray] = []
         shape = settings.swing_shape
         gains = settings.swing
         for effector in self._effectors:
@@ -237,12 +240,14 @@ class WholeBodyIk:
                                                      - terms.drift)[:dim]
                 eq_blocks.append((f"contact:{effector.name}", n_eq, dim))
                 n_eq += dim
+                target_rotations.append(interval.patch.rotation_world)
                 continue
             key = (effector.name, interval.t_start)
             swing = self._swings.get(key)
             if swing is None:
                 swing = self._swings[key] = swing_trajectory(interval, placement.homogeneous,
-                                                             shape.clearance, shape.lift_fraction)
+                                                             shape.clearance, shape.lift_fraction,
+                                                             effector.footprint)
             sample = swing.sample(time_s)
             velocity = np.concatenate([sample.velocity, sample.angular_velocity])
             if dt > 0:
@@ -256,11 +261,20 @@ class WholeBodyIk:
             desired = feedforward + gains.kp * error + gains.kd * (velocity - terms.rate)
             add_cost(f"swing:{effector.name}", gains.weight, terms.jacobian[:dim],
                      (desired - terms.drift)[:dim])
+            target_rotations.append(sample.rotation)
+
+        gains = settings.trunk
+        if gains.weight > 0:  # base level, heading the way the effectors' targets face
+            base = frame_task(model, data, self._root_frame)
+            error = level_error(data.oMf[self._root_frame].rotation, heading_yaw(target_rotations))
+            desired = gains.kp * error - gains.kd * base.rate[3:]
+            add_cost("trunk", gains.weight, base.jacobian[3:], desired - base.drift[3:])
 
         active_rows = rows[:count]
         hessian = active_rows.T @ active_rows
         gradient = -(active_rows.T @ targets[:count])
         hessian += settings.qp.regularization * self._identity
+        hessian[self.limits.v_index, self.limits.v_index] += self._torque_weights
         gains = settings.posture
         posture_desired = gains.kp * pin.difference(model, q, self.q_posture)[6:] - gains.kd * v[6:]
         hessian[6:, 6:] += gains.weight * self._identity[6:, 6:]
@@ -317,9 +331,10 @@ class WholeBodyIk:
                               com_world: np.ndarray | None = None) -> np.ndarray:
         """Reference posture with the first phase's contacts in place.
 
-        A damped Gauss-Newton IK (one small QP per iteration, joint limits as
+        A Levenberg-Marquardt IK (one small QP per iteration, joint limits as
         bounds): the first phase's contacts are equality constraints, the CoM
-        is pulled to ``com_world``, the base kept upright and the joints near
+        is pulled to ``com_world``, the base kept level facing the contacts'
+        mean heading, and the joints near
         the reference posture.
 
         Args:
@@ -339,7 +354,8 @@ class WholeBodyIk:
         phase = sequence.phases[0]
         effectors = {e.name: e for e in self._effectors}
         contacts = [(effectors[patch.effector], patch) for patch in phase.contacts]
-        q = self._placed_reference(contacts)
+        yaw = heading_yaw([np.asarray(patch.rotation_world) for _, patch in contacts])
+        q = self._placed_reference(contacts, yaw)
         if com_world is None:
             com_world = self._default_com(contacts)
         com_target = np.asarray(com_world, dtype=float)
@@ -350,9 +366,10 @@ class WholeBodyIk:
         qp = proxqp.dense.QP(nv, n_eq, len(self.limits.v_index))
         qp.settings.eps_abs = 1e-10
         qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.settings.qp.max_iter
         qp.settings.verbose = False
         contact_error = com_error = np.inf
-        for iteration in range(settings.max_iterations):
+        for _ in range(settings.max_iterations):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             com = pin.centerOfMass(model, data, q, False)
@@ -369,18 +386,24 @@ class WholeBodyIk:
                 row += effector.dim
             contact_error = float(np.abs(eq_targets).max()) if n_eq else 0.0
             com_error = float(np.linalg.norm(com_target - com))
-            base_jacobian = pin.getFrameJacobian(model, data, self._root_frame, LOCAL_WORLD_ALIGNED)[3:5]
-            upright = upright_error(data.oMf[self._root_frame].rotation)
+            base_jacobian = pin.getFrameJacobian(model, data, self._root_frame, LOCAL_WORLD_ALIGNED)[3:]
+            level = level_error(data.oMf[self._root_frame].rotation, yaw)
             posture = pin.difference(model, q, self.q_posture)
-            hessian = settings.damping * np.eye(nv)
+            hessian = np.zeros((nv, nv))
             gradient = np.zeros(nv)
+            cost = 0.0
             for gains, rows, target in ((self.settings.com, jacobian_com, com_target - com),
-                                        (self.settings.trunk, base_jacobian, upright)):
+                                        (self.settings.trunk, base_jacobian, level)):
                 hessian += gains.weight * gains.kp * rows.T @ rows
                 gradient -= gains.weight * gains.kp * rows.T @ target
+                cost += gains.weight * gains.kp * float(target @ target)
             posture_weight = self.settings.posture.weight * self.settings.posture.kp
             hessian[6:, 6:] += posture_weight * np.eye(nv - 6)
             gradient[6:] -= posture_weight * posture[6:]
+            cost += posture_weight * float(posture[6:] @ posture[6:])
+            # Levenberg-Marquardt damping grows with the cost (Sugihara 2011): short steps far
+            # from the target keep the contact linearisation valid, full Gauss-Newton near it.
+            hessian += (settings.damping + cost) * np.eye(nv)
             positions = self.limits.positions(q)
             lower = np.where(limited, low - positions, -UNBOUNDED)
             upper = np.where(limited, high - positions, UNBOUNDED)
@@ -388,30 +411,28 @@ class WholeBodyIk:
                     self._limit_rows, lower, upper)
             qp.solve()
             step = qp.results.x
-            if not np.all(np.isfinite(step)):
-                raise IkError("qp_failed", f"initial configuration QP: {qp.results.info.status.name}")
-            if contact_error < settings.contact_tolerance and com_error < settings.com_tolerance \
-                    and np.abs(step).max() < settings.contact_tolerance:
-                return q
+            if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE \
+                    or not np.all(np.isfinite(step)):
+                break  # the contacts cannot be met within the joint limits from here
+            if contact_error < settings.contact_tolerance and np.abs(step).max() < settings.step_tolerance:
+                break  # converged (to the target, or as close as the contacts and limits allow)
             q = pin.integrate(model, q, step)
         if contact_error >= settings.contact_tolerance:
             raise IkError("unreachable_contact",
-                          f"first-phase contacts missed by {contact_error:.2e} after "
-                          f"{settings.max_iterations} iterations", contact_error)
+                          f"first-phase contacts missed by {contact_error:.2e} m or rad within the "
+                          f"joint limits", contact_error)
         if com_error >= settings.com_tolerance:
             raise IkError("unreachable_com", f"CoM target {com_target.round(4).tolist()} missed by "
                           f"{com_error * 1e3:.2f} mm with the contacts held", com_error)
         return q
 
-    def _placed_reference(self, contacts: list[tuple[_Effector, ContactPatch]]) -> np.ndarray:
-        """Reference posture moved (base translation and yaw) so that its
-        contact effectors' centroid and mean heading match the patches'."""
+    def _placed_reference(self, contacts: list[tuple[_Effector, ContactPatch]], yaw: float) -> np.ndarray:
+        """Reference posture turned by ``yaw`` [rad] and moved so that its
+        contact effectors' centroid matches the patches'."""
         q = self.q_posture.copy()
         robot_points = np.array([self.robot.transform_effector_to_world(q, e.name)[:3, 3]
                                  for e, _ in contacts])
         patch_points = np.array([patch.position_world for _, patch in contacts])
-        planar = [np.asarray(patch.rotation_world) for effector, patch in contacts if effector.dim == 6]
-        yaw = float(np.arctan2(sum(r[1, 0] for r in planar), sum(r[0, 0] for r in planar))) if planar else 0.0
         rotation = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
         base = pin.XYZQUATToSE3(q[:7])
         centroid_robot = robot_points.mean(axis=0)

@@ -80,13 +80,17 @@ def placement_error(position_target: np.ndarray, rotation_target: np.ndarray,
     return error
 
 
-def upright_error(rotation: np.ndarray) -> np.ndarray:
-    """Rotation vector (world axes, x and y only) that turns the frame's z
-    axis onto the world's z [rad], shape (2,); yaw has no error."""
-    z_axis = rotation[:, 2]
-    axis = np.array([z_axis[1], -z_axis[0]])  # (z_axis x e_z)[:2]
-    sine = float(np.hypot(axis[0], axis[1]))
-    if sine < 1e-12:
-        return np.zeros(2) if z_axis[2] > 0 else np.array([np.pi, 0.0])
-    angle = float(np.arctan2(sine, z_axis[2]))
-    return axis * (angle / sine)
+def heading_yaw(rotations: list[np.ndarray]) -> float:
+    """Circular mean of the yaws of rotations (their x axis in the ground
+    plane) [rad]; 0 for an empty list."""
+    if not rotations:
+        return 0.0
+    return float(np.arctan2(sum(r[1, 0] for r in rotations), sum(r[0, 0] for r in rotations)))
+
+
+def level_error(rotation: np.ndarray, yaw: float) -> np.ndarray:
+    """Rotation vector (world axes) from ``rotation`` to the level frame of
+    heading ``yaw``: ``log3(Rz(yaw) R^T)`` [rad], shape (3,)."""
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    level = np.array([[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]])
+    return pin.log3(level @ rotation.T)

@@ -2,9 +2,9 @@
 
 During each phase the CoM moves, with a minimum-jerk polynomial, to above
 the centroid of the supports the phase shares with the next one (the soles
-if any are among them, else every shared contact), at the robot's reference
-CoM height above them: it is over the stance foot before a swing starts
-and stays there during it. The angular momentum is zero and the contact
+if any are among them, else every shared contact): it is over the stance
+foot before a swing starts and stays there during it. Its height is the
+robot's reference CoM height above the lowest of the phase's supports. The angular momentum is zero and the contact
 point forces are the least-norm ones whose wrench about the CoM is
 ``(m (d2c/dt2 - g), 0)`` (consistent with the centroidal dynamics; friction
 and unilaterality are not imposed). It is quasi-static, not an optimal plan
@@ -72,9 +72,15 @@ def quasi_static_reference(robot: RobotModel, sequence: ContactSequence, dt: flo
         com_height = reference_com_height(robot, planar or list(first.effectors))
     phases = sequence.phases
     waypoint_times = np.concatenate([sequence.start_times, [sequence.duration]])
-    waypoints = np.array([support_centroid(robot, list(phases[0].contacts), com_height)] + [
-        support_centroid(robot, shared_supports(phase, phases[k + 1] if k + 1 < len(phases) else None),
-                         com_height) for k, phase in enumerate(phases)])
+    waypoints = [support_centroid(robot, list(phases[0].contacts), com_height)]
+    for k, phase in enumerate(phases):
+        waypoint = support_centroid(robot, shared_supports(phase, phases[k + 1] if k + 1 < len(phases) else None),
+                                    com_height)
+        # Height above the phase's lowest support: over the upper step of a stair, a CoM as high
+        # above the upper foot as on flat ground would stretch the lower leg straight.
+        waypoint[2] = min(p.position_world[2] for p in phase.contacts) + com_height
+        waypoints.append(waypoint)
+    waypoints = np.array(waypoints)
     count = int(np.floor(sequence.duration / dt + 1e-9)) + 1
     times = np.minimum(dt * np.arange(count), sequence.duration)
     if times[-1] < sequence.duration:

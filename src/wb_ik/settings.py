@@ -51,11 +51,15 @@ class QpSettings:
         eps_abs: Absolute tolerance on the KKT residuals.
         max_iter: Iteration limit.
         regularization: Weight of ||a||^2 in the cost [-].
+        torque_weight: Weight of sum_j (M_jj a_j / effort_j)^2, the joint
+            torques' share of their limits (inertia of the reference
+            posture) [-]: motions go to the joints that can afford them.
     """
 
     eps_abs: float = 1e-7
     max_iter: int = 500
     regularization: float = 1e-6
+    torque_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -96,15 +100,18 @@ class InitialSettings:
         max_iterations: Gauss-Newton iterations at most.
         contact_tolerance: Contact placement error accepted [m, rad].
         com_tolerance: CoM error accepted [m].
-        damping: Levenberg-Marquardt weight on ||dq||^2 [-].
+        step_tolerance: Converged when no coordinate moves more [rad, m].
+        damping: Smallest Levenberg-Marquardt weight on ||dq||^2 [-] (the
+            current cost is added to it).
 
-    The CoM, upright-base and posture errors are weighted by ``weight * kp``
+    The CoM, base-orientation and posture errors are weighted by ``weight * kp``
     of the IK's own tasks, so the result is an equilibrium of the IK at rest.
     """
 
     max_iterations: int = 200
     contact_tolerance: float = 1e-8
-    com_tolerance: float = 1e-5
+    com_tolerance: float = 1e-4
+    step_tolerance: float = 1e-9
     damping: float = 1e-4
 
 
@@ -206,8 +213,9 @@ class IkSettings:
                 raise ConfigError(source, name, "weight, kp and kd must be >= 0")
         if min(self.contact.kp, self.contact.kd) < 0:
             raise ConfigError(source, "contact", "kp and kd must be >= 0")
-        if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0:
-            raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0")
+        if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0 \
+                or self.qp.torque_weight < 0:
+            raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0, torque_weight >= 0")
         if self.limits.position_margin < 0 or self.limits.horizon <= 0 \
                 or not 0 < self.limits.velocity_fraction <= 1:
             raise ConfigError(source, "limits",
@@ -215,7 +223,8 @@ class IkSettings:
         if self.swing_shape.clearance < 0 or not 0 < self.swing_shape.lift_fraction <= 0.5:
             raise ConfigError(source, "swing_shape", "clearance >= 0, lift_fraction in (0, 0.5]")
         init = self.initial_configuration
-        if init.max_iterations < 1 or min(init.contact_tolerance, init.com_tolerance, init.damping) <= 0:
+        if init.max_iterations < 1 or min(init.contact_tolerance, init.com_tolerance, init.step_tolerance,
+                                          init.damping) <= 0:
             raise ConfigError(source, "initial_configuration",
                               "max_iterations >= 1; tolerances and damping > 0")
         for name, override in self.robots.items():

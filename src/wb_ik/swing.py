@@ -5,7 +5,8 @@ An effector that breaks a contact at ``t_start`` and makes the next one at
 minimum-jerk time law (zero velocity and acceleration at both of its ends):
 
 1. lift along the start contact normal up to the apex height
-   ``H = max(z_start, z_end) + clearance``,
+   ``H = max(z_start, z_end) + clearance`` (z of the highest point of the
+   effector's footprint at each contact: the rim of a tilted stone),
 2. traverse at height ``H`` to above the landing point,
 3. land along the end contact normal.
 
@@ -107,14 +108,20 @@ class SwingTrajectory:
             effector starts in the air (then it does not lift).
         normal_end: Unit normal of the contact made, or None when it ends in
             the air (then it does not land).
-        clearance: Apex above the higher of the two points [m].
+        clearance: Apex above the higher of the two footprints [m].
         lift_fraction: Share of the duration of the lift and of the landing,
             in (0, 0.5] [-].
+        footprint: Contact points in the effector frame [m], shape (P, 3)
+            (sole corners); the apex is then ``clearance`` above the highest
+            of them at both contacts (the rim of a tilted stone) and keeps
+            every point that high while the effector turns. Default: the
+            frame origin.
     """
 
     def __init__(self, t_start: float, t_end: float, transform_start: np.ndarray,
                  transform_end: np.ndarray, normal_start: np.ndarray | None,
-                 normal_end: np.ndarray | None, clearance: float, lift_fraction: float) -> None:
+                 normal_end: np.ndarray | None, clearance: float, lift_fraction: float,
+                 footprint: np.ndarray | None = None) -> None:
         if t_end <= t_start:
             raise ValueError(f"swing needs t_end > t_start, got [{t_start}, {t_end}]")
         if not 0.0 < lift_fraction <= 0.5:
@@ -125,10 +132,17 @@ class SwingTrajectory:
         self.position_end = np.asarray(transform_end, dtype=float)[:3, 3].copy()
         self.rotation_start = np.asarray(transform_start, dtype=float)[:3, :3].copy()
         self.rotation_end = np.asarray(transform_end, dtype=float)[:3, :3].copy()
-        heights = [p[2] for p, n in ((self.position_start, normal_start),
-                                     (self.position_end, normal_end)) if n is not None]
-        self.apex_height = (max(heights) if heights else max(self.position_start[2],
-                                                              self.position_end[2])) + clearance
+        points = np.zeros((1, 3)) if footprint is None else np.asarray(footprint, dtype=float)
+        ends = [(self.position_start, self.rotation_start, normal_start),
+                (self.position_end, self.rotation_end, normal_end)]
+        tops = [float(np.max(p[2] + points @ r[2])) for p, r, n in ends if n is not None]
+        if not tops:
+            tops = [float(np.max(p[2] + points @ r[2])) for p, r, _ in ends]
+        # Lowest point of the footprint below the frame origin over the SLERP.
+        axis = pin.log3(self.rotation_start.T @ self.rotation_end)
+        drop = max(float(np.max(-(points @ (self.rotation_start @ pin.exp3(s * axis))[2])))
+                   for s in np.linspace(0.0, 1.0, 11))
+        self.apex_height = max(tops) + clearance + max(drop, 0.0)
         self.lift_end = lift_point(self.position_start, normal_start, self.apex_height, clearance)
         self.land_start = lift_point(self.position_end, normal_end, self.apex_height, clearance)
         self._displacements = (self.lift_end - self.position_start, self.land_start - self.lift_end,
@@ -279,7 +293,7 @@ def _same_placement(a: ContactPatch, b: ContactPatch) -> bool:
 
 
 def swing_trajectory(interval: SwingInterval, transform_start: np.ndarray, clearance: float,
-                     lift_fraction: float) -> SwingTrajectory:
+                     lift_fraction: float, footprint: np.ndarray | None = None) -> SwingTrajectory:
     """Trajectory of a swing interval.
 
     Args:
@@ -289,6 +303,7 @@ def swing_trajectory(interval: SwingInterval, transform_start: np.ndarray, clear
             shape (4, 4).
         clearance: Apex above the higher foothold [m].
         lift_fraction: See :class:`SwingTrajectory`.
+        footprint: See :class:`SwingTrajectory`.
     """
     normal_start = None
     if interval.start is not None:
@@ -304,4 +319,4 @@ def swing_trajectory(interval: SwingInterval, transform_start: np.ndarray, clear
         transform_end[:3, 3] = lift_point(start, normal_start, start[2] + clearance, clearance)
         normal_end = None
     return SwingTrajectory(interval.t_start, interval.t_end, transform_start, transform_end,
-                           normal_start, normal_end, clearance, lift_fraction)
+                           normal_start, normal_end, clearance, lift_fraction, footprint)

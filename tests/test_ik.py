@@ -1,0 +1,298 @@
+"""Second-order whole-body IK (wb_ik): initial posture, holding, reaching,
+limits, whole motions on quasi-static references, feasibility report."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from centroidal_lpg.contacts import ContactPatch, ContactPhase, ContactSequence, Step, expand_steps, \
+    validate_sequence
+from centroidal_lpg.exceptions import ConfigError
+from centroidal_lpg.robot import load_robot
+from centroidal_lpg.scenario import load_scenario
+from centroidal_lpg.trajectory import CentroidalState
+from wb_ik import IkError, IkSettings, WholeBodyIk
+from wb_ik.feasibility import JointLimits, feasibility_report
+from wb_ik.reference import quasi_static_reference
+from wb_ik.settings import LimitSettings, RobotLimitOverride
+
+DT = 0.005
+
+
+def static_state(com: np.ndarray, time: float = 0.0) -> CentroidalState:
+    zero = np.zeros(3)
+    return CentroidalState(time, np.asarray(com, dtype=float), zero, zero, zero, zero)
+
+
+def feet_sequence(robot_name: str = "talos", phases: list[float] | None = None) -> ContactSequence:
+    """Standing on the feet of the reference posture (put on the ground)."""
+    robot = load_robot(robot_name)
+    names = [n for n, e in robot.config.effectors.items() if robot_name != "talos" or e.kind == "planar"]
+    patches = tuple(ContactPatch(n, robot.transform_effector_to_world(robot.q_reference, n)[:3, 3] * [1, 1, 0])
+                    for n in names)
+    return ContactSequence(robot_name, tuple(ContactPhase(d, patches) for d in (phases or [5.0])))
+
+
+def effector_placements(robot, q: np.ndarray) -> dict[str, pin.SE3]:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return {name: data.oMf[frame].copy() for name, frame in robot.frame_ids.items()}
+
+
+def run(ik: WholeBodyIk, sequence: ContactSequence, reference, duration: float) -> list:
+    """Steps over ``duration`` with ``reference(t) -> CentroidalState``; the configurations."""
+    configurations = [ik.q.copy()]
+    for k in range(int(round(duration / DT))):
+        step = ik.step(k * DT, reference(k * DT), sequence, DT)
+        assert step.ok, step.status
+        configurations.append(step.q.copy())
+    return configurations
+
+
+# ----------------------------------------------------------------- settings
+def test_settings_file_loads_and_bad_values_are_rejected(tmp_path):
+    settings = IkSettings.from_yaml()
+    assert settings.contact.kp > 0 and 0 < settings.swing_shape.lift_fraction <= 0.5
+    assert settings.robots["solo12"].effort_limit == pytest.approx(2.7)
+    for text, key in [("swing_shape: {lift_fraction: 0.7}", "swing_shape"),
+                      ("com: {weight: -1}", "com"),
+                      ("com: {wieght: 1}", "com.wieght"),
+                      ("postures: {}", "postures"),
+                      ("limits: {horizon: fast}", "limits.horizon")]:
+        path = tmp_path / "ik.yaml"
+        path.write_text(text)
+        with pytest.raises(ConfigError) as error:
+            IkSettings.from_yaml(path)
+        assert error.value.key == key
+
+
+# ------------------------------------------------------ initial configuration
+@pytest.mark.parametrize("robot_name", ["talos", "solo12"])
+def test_initial_configuration_places_the_first_contacts(robot_name):
+    robot = load_robot(robot_name)
+    sequence = feet_sequence(robot_name)
+    ik = WholeBodyIk(robot)
+    target = robot.com(robot.q_reference) * [1, 1, 0.97] + [0.01, -0.01, 0.0]
+    q0 = ik.initial_configuration(sequence, com_world=target)
+    placements = effector_placements(robot, q0)
+    for patch in sequence.phases[0].contacts:
+        placement = placements[patch.effector]
+        np.testing.assert_allclose(placement.translation, patch.position_world, atol=1e-8)
+        if robot.config.effectors[patch.effector].kind == "planar":
+            np.testing.assert_allclose(placement.rotation, patch.rotation_world, atol=1e-8)
+    np.testing.assert_allclose(robot.com(q0), target, atol=1e-4)
+    positions = ik.limits.positions(q0)
+    margin = ik.settings.limits.position_margin
+    assert np.all(positions >= ik.limits.lower + margin - 1e-9)
+    assert np.all(positions <= ik.limits.upper - margin + 1e-9)
+
+
+def test_initial_configuration_reports_what_cannot_be_reached():
+    robot = load_robot("talos")
+    ik = WholeBodyIk(robot)
+    with pytest.raises(IkError) as error:
+        ik.initial_configuration(feet_sequence(), com_world=[0.0, 0.0, 1.5])
+    assert error.value.reason == "unreachable_com" and error.value.residual > 0.3
+    apart = (ContactPatch("left_sole", np.array([0.0, 0.9, 0.0])), ContactPatch("right_sole", np.array([0.0, -0.9, 0.0])))
+    with pytest.raises(IkError) as error:
+        ik.initial_configuration(ContactSequence("talos", (ContactPhase(1.0, apart),)))
+    assert error.value.reason == "unreachable_contact"
+
+
+# ------------------------------------------------------------ holding still
+@pytest.mark.parametrize("robot_name", ["talos", "solo12"])
+def test_static_stance_is_held_for_seconds(robot_name):
+    robot = load_robot(robot_name)
+    sequence = feet_sequence(robot_name)
+    ik = WholeBodyIk(robot)
+    q0 = ik.initial_configuration(sequence)
+    ik.reset(q0)
+    com = robot.com(q0)
+    configurations = run(ik, sequence, lambda t: static_state(com, t), 4.0)
+    start = effector_placements(robot, q0)
+    for q in configurations[::40] + [configurations[-1]]:
+        assert np.abs(pin.difference(robot.model, q0, q)).max() < 1e-5
+        np.testing.assert_allclose(robot.com(q), com, atol=1e-6)
+        for patch in sequence.phases[0].contacts:
+            np.testing.assert_allclose(effector_placements(robot, q)[patch.effector].translation,
+                                       start[patch.effector].translation, atol=1e-7)
+
+
+def test_com_moved_between_the_feet_converges_and_the_feet_stay():
+    robot = load_robot("talos")
+    sequence = feet_sequence()
+    ik = WholeBodyIk(robot)
+    q0 = ik.initial_configuration(sequence)
+    ik.reset(q0)
+    target = robot.com(q0) + [0.02, 0.06, -0.03]
+    configurations = run(ik, sequence, lambda t: static_state(target, t), 1.5)
+    np.testing.assert_allclose(robot.com(configurations[-1]), target, atol=1e-4)
+    # The step asks ~30 m/s^2 of the CoM at first; the feet slip by the integration error only.
+    start = effector_placements(robot, q0)
+    for q in configurations[::10]:
+        for name in ("left_sole", "right_sole"):
+            placement = effector_placements(robot, q)[name]
+            np.testing.assert_allclose(placement.translation, start[name].translation, atol=1e-4)
+            np.testing.assert_allclose(placement.rotation, start[name].rotation, atol=1e-4)
+
+
+# ----------------------------------------------------------------- reaching
+def test_gripper_reaches_a_target_and_holds_it():
+    robot = load_robot("talos")
+    feet = feet_sequence().phases[0].contacts
+    target = np.array([0.35, 0.35, 0.95])
+    hand = ContactPatch("left_gripper", target)
+    sequence = ContactSequence("talos", (ContactPhase(0.2, feet), ContactPhase(1.0, feet),
+                                         ContactPhase(0.8, feet + (hand,))))
+    ik = WholeBodyIk(robot)
+    q0 = ik.initial_configuration(sequence)
+    ik.reset(q0)
+    com = robot.com(q0)
+    configurations = run(ik, sequence, lambda t: static_state(com, t), 2.0)
+    grip_index = int(round(1.2 / DT))
+    for q in configurations[grip_index:]:
+        np.testing.assert_allclose(effector_placements(robot, q)["left_gripper"].translation, target, atol=1e-3)
+    assert np.linalg.norm(effector_placements(robot, q0)["left_gripper"].translation - target) > 0.2
+
+
+# ------------------------------------------------------------------- limits
+def test_acceleration_bounds_keep_the_next_sample_within_limits():
+    robot = load_robot("talos")
+    limits = JointLimits.from_model(robot.model)
+    settings = LimitSettings(position_margin=0.005, horizon=0.05, velocity_fraction=1.0)
+    rng = np.random.default_rng(20)
+    low, high = limits.inner_bounds(settings.position_margin)
+    for _ in range(200):
+        q = robot.q_reference.copy()
+        q[limits.q_index] = rng.uniform(low, high)
+        v = np.zeros(robot.model.nv)
+        v[limits.v_index] = rng.uniform(-1, 1, len(limits.v_index)) * limits.velocity
+        lower, upper = limits.acceleration_bounds(q, v, DT, settings)
+        assert np.all(lower <= upper)
+        for a in (lower, upper, rng.uniform(lower, upper)):
+            reached = q[limits.q_index] + v[limits.v_index] * DT + 0.5 * a * DT**2
+            assert np.all(reached >= low - 1e-9) and np.all(reached <= high + 1e-9)
+
+
+def test_joint_limits_hold_when_the_com_reference_is_out_of_reach():
+    # The CoM is asked to rise 25 cm, beyond straight legs: the knees must stop at their limit.
+    robot = load_robot("talos")
+    sequence = feet_sequence(phases=[2.0])
+    ik = WholeBodyIk(robot)
+    q0 = ik.initial_configuration(sequence)
+    ik.reset(q0)
+    start = robot.com(q0)
+    configurations = np.array(run(ik, sequence, lambda t: static_state(start + [0, 0, 0.25 * min(t, 1.0)], t), 2.0))
+    positions = ik.limits.positions(configurations)
+    assert np.all(positions >= ik.limits.lower - 1e-9) and np.all(positions <= ik.limits.upper + 1e-9)
+    knees = [ik.limits.names.index(n) for n in ("leg_left_4_joint", "leg_right_4_joint")]
+    margin = ik.settings.limits.position_margin
+    np.testing.assert_allclose(positions[-1, knees], ik.limits.lower[knees] + margin, atol=2e-3)
+    assert robot.com(configurations[-1])[2] > start[2] + 0.05
+
+
+def test_zero_time_step_evaluates_without_moving():
+    robot = load_robot("talos")
+    sequence = feet_sequence()
+    ik = WholeBodyIk(robot)
+    q0 = ik.initial_configuration(sequence)
+    ik.reset(q0)
+    step = ik.step(0.0, static_state(robot.com(q0) + [0.0, 0.02, 0.0]), sequence, 0.0)
+    assert step.ok and step.time == 0.0 and np.abs(step.a).max() > 0.1
+    np.testing.assert_array_equal(step.q, q0)
+
+
+# -------------------------------------------------------- feasibility report
+def test_report_flags_torques_and_limit_violations():
+    robot = load_robot("talos")
+    sequence = feet_sequence(phases=[0.5])
+    trajectory = quasi_static_reference(robot, sequence)
+    weak = dataclasses.replace(IkSettings.from_yaml(), robots={"talos": RobotLimitOverride(effort_limit=5.0)})
+    result = WholeBodyIk(robot, weak).track(sequence, trajectory, DT)
+    assert not result.report.success and "effort limit" in result.report.message
+    assert result.report.torque_ratio_max > 2.0
+    # The same motion with a knee pushed past its limit on one sample.
+    ik = WholeBodyIk(robot)
+    q = result.q.copy()
+    knee = ik.limits.q_index[ik.limits.names.index("leg_left_4_joint")]
+    q[10, knee] = ik.limits.lower[ik.limits.names.index("leg_left_4_joint")] - 0.01
+    report, _ = feasibility_report(robot, ik.limits, ik.settings.feasibility, ik.schedule(sequence),
+                                   trajectory, result.times, q, result.v, result.a, result.ok)
+    assert report.limit_violations == 1 and report.joint_limit_margin_min == pytest.approx(-0.01)
+    assert not report.success
+
+
+# --------------------------------------------------------- whole motions
+def walk_sequence(robot_name: str, steps: list[tuple[str, list[float]]], start: dict[str, list[float]],
+                  swing: float, support: float) -> ContactSequence:
+    robot = load_robot(robot_name)
+    sequence = expand_steps(robot_name, [ContactPatch(n, np.array(p, dtype=float)) for n, p in start.items()],
+                            [Step(n, ContactPatch(n, np.array(p, dtype=float)), swing, support) for n, p in steps],
+                            initial_duration=support, final_duration=support)
+    return validate_sequence(sequence, tuple(robot.config.effectors), robot.config.reach,
+                             robot.config.default_friction)
+
+
+def stairs(rise: float, count: int = 2, tread: float = 0.3) -> ContactSequence:
+    steps = []
+    for k in range(1, count + 1):
+        steps += [("right_sole", [k * tread, -0.085, k * rise]), ("left_sole", [k * tread, 0.085, k * rise])]
+    return walk_sequence("talos", steps, {"left_sole": [0, 0.085, 0], "right_sole": [0, -0.085, 0]}, 0.8, 1.0)
+
+
+def solo_crawl() -> ContactSequence:
+    robot = load_robot("solo12")
+    feet = {n: robot.transform_effector_to_world(robot.q_reference, n)[:3, 3] * [1, 1, 0]
+            for n in robot.config.effectors}
+    start = {n: p.tolist() for n, p in feet.items()}
+    steps = []
+    for _ in range(2):
+        for name in ("HL_FOOT", "FL_FOOT", "HR_FOOT", "FR_FOOT"):
+            feet[name] = feet[name] + [0.06, 0.0, 0.0]
+            steps.append((name, feet[name].tolist()))
+    return walk_sequence("solo12", steps, start, 0.3, 0.6)
+
+
+def flat_walk_quasi_static() -> ContactSequence:
+    steps = [("right_sole", [0.15, -0.085, 0]), ("left_sole", [0.30, 0.085, 0]), ("right_sole", [0.45, -0.085, 0]),
+             ("left_sole", [0.60, 0.085, 0]), ("right_sole", [0.60, -0.085, 0])]
+    return walk_sequence("talos", steps, {"left_sole": [0, 0.085, 0], "right_sole": [0, -0.085, 0]}, 0.8, 1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,robot_name,make,torques_within_limits", [
+    ("flat walk", "talos", flat_walk_quasi_static, True), ("stairs 10 cm", "talos", lambda: stairs(0.10), False),
+    ("stairs 15 cm", "talos", lambda: stairs(0.15), False), ("crawl", "solo12", solo_crawl, True)])
+def test_whole_motion_on_a_quasi_static_reference_is_tracked(name, robot_name, make, torques_within_limits):
+    # Quasi-static stair climbing (CoM over the upper foot with the lower leg still behind)
+    # takes TALOS's torso to its pitch limit: more torque than it has (the report says so).
+    robot = load_robot(robot_name)
+    sequence = make()
+    trajectory = quasi_static_reference(robot, sequence)
+    result = WholeBodyIk(robot).track(sequence, trajectory, DT)
+    report = result.report
+    assert report.success == torques_within_limits, report.message
+    assert (report.torque_ratio_max <= 1.0) == torques_within_limits
+    assert report.com_rms_m <= 0.01 and report.contact_drift_m <= 0.001 and report.limit_violations == 0
+    assert report.qp_failures == 0 and report.touchdown_error_m <= 0.005
+    # The feet really went where the plan put them.
+    final = effector_placements(robot, result.q[-1])
+    for patch in sequence.phases[-1].contacts:
+        np.testing.assert_allclose(final[patch.effector].translation, patch.position_world, atol=2e-3)
+
+
+def test_flat_walk_scenario_schedule_runs_a_step():
+    # The shipped scenario, one second of it on the quasi-static reference (no LPG needed).
+    robot = load_robot("talos")
+    sequence = load_scenario("flat_walk").sequence
+    trajectory = quasi_static_reference(robot, sequence)
+    ik = WholeBodyIk(robot)
+    ik.reset(ik.initial_configuration(sequence, trajectory.com[0]))
+    for k in range(int(1.0 / DT)):
+        step = ik.step(k * DT, trajectory.state_at(k * DT), sequence, DT)
+        assert step.ok
+    assert "swing:right_sole" in step.residuals and "contact:left_sole" in step.residuals
