@@ -47,11 +47,18 @@ bag-info: setup
 bag-plot: setup
 	$(RUN) python -m centroidal_lpg.bag plot $(BAG)
 
-test: setup
+test: setup browser-deps
 	$(RUN) python -m pytest -q -p no:cacheprovider tests
 
 bench: setup
 	$(RUN) for b in tests/benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+
+# Debian's Chromium for the browser test and the PNG frames (only as root, only if missing).
+.PHONY: browser-deps
+browser-deps:
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+	  || echo "browser-deps: chromium could not be installed (needs root and apt): the browser test will skip"; }
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log
