@@ -127,7 +127,7 @@ def test_summary_reports_solve_times_and_counts(recorded):
 
 
 @pytest.mark.slow
-def test_bad_plan_mid_run_changes_nothing_and_a_new_plan_replaces_the_old(tmp_path):
+def test_bad_plan_mid_run_changes_nothing_and_the_newest_plan_replaces_the_old(tmp_path):
     plan = tmp_path / "two_steps.yaml"
     plan.write_text(SHORT_PLAN)
     options = RunOptions(scenario=str(plan), rate=RATE, horizon=1.0, bag=str(tmp_path / "bag"),
@@ -145,9 +145,13 @@ def test_bad_plan_mid_run_changes_nothing_and_a_new_plan_replaces_the_old(tmp_pa
             lpg_msgs.ContactPatch(effector="left_sole"), lpg_msgs.ContactPatch(effector="right_sole")])])
         replacement.phases[0].contacts[0].placement.position.y = 0.085
         replacement.phases[0].contacts[1].placement.position.y = -0.085
+        # two plans between two ticks: only the newest is used
+        skipped = pipeline.contact_sequence.submit(replacement)
+        replacement.phases[0].duration = 0.5
         second = pipeline.contact_sequence.submit(replacement)
-        assert second is not None and second.plan_id == first.plan_id + 1
+        assert skipped is not None and second is not None and second.plan_id == skipped.plan_id + 1
         pipeline.settle()
+        assert pipeline.lpg._pending is not None and pipeline.lpg._pending[0].plan_id == second.plan_id
         switch_time = pipeline.ticks / RATE
         pipeline.run_plan(progress=False)
         bag = pipeline.close()
@@ -164,4 +168,23 @@ def test_bad_plan_mid_run_changes_nothing_and_a_new_plan_replaces_the_old(tmp_pa
               if m.level == lpg_msgs.SolverStatus.ERROR and m.source == "contact_sequence"]
     assert [(m.error_reason, m.error_phase, m.error_field, m.active_plan_id) for m in errors] == \
         [("bad_duration", 0, "duration", first.plan_id)]
-    assert [m.plan_id for _, m in data["/contact_sequence"]] == [first.plan_id, second.plan_id]
+    assert [m.plan_id for _, m in data["/contact_sequence"]] == [first.plan_id, skipped.plan_id, second.plan_id]
+    assert references[-1].header.stamp.sec + references[-1].header.stamp.nanosec * 1e-9 == \
+        pytest.approx(stamp_s(data["/contact_sequence"][-1][1]) + 0.5)
+
+
+@pytest.mark.slow
+def test_two_stepped_runs_record_identical_references(tmp_path):
+    plan = tmp_path / "two_steps.yaml"
+    plan.write_text(SHORT_PLAN)
+    runs = []
+    for k in range(2):
+        options = RunOptions(scenario=str(plan), rate=RATE, horizon=1.0, bag=str(tmp_path / f"bag{k}"),
+                             domain_id=domain_id_for(5 + k), max_ticks=8)
+        with SteppedPipeline(options, with_ik=False) as pipeline:
+            pipeline.submit_scenario(str(plan))
+            pipeline.run_plan(progress=False)
+            bag = pipeline.close()
+        runs.append([(t, m.com.x, m.com.y, m.com.z, m.com_acceleration.x, m.com_acceleration.z)
+                     for t, m in read_messages(bag, ["/centroidal_reference"])["/centroidal_reference"]])
+    assert len(runs[0]) == 8 and runs[0] == runs[1]

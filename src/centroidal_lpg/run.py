@@ -140,8 +140,9 @@ class SteppedPipeline:
             self.recorder.discover()
             if not topics <= set(self.recorder.counts):
                 return False
-            return all(p.get_subscription_count() > 0 for node in self.counting_nodes
-                       for p in node.publishers if p.topic_name in topics)
+            # matched = discovered: the recorder's subscriptions included, not just any subscriber
+            return all(0 < node.count_subscribers(p.topic_name) <= p.get_subscription_count()
+                       for node in self.counting_nodes for p in node.publishers if p.topic_name in topics)
         _wait(ready, f"the recorder to subscribe to {sorted(topics)}")
 
     def _published(self) -> dict[str, int]:

@@ -92,9 +92,10 @@ class BagWriter:
                 topic, type_name, typestore=self._typestore, offered_qos_profiles=offered_qos)
             self.stats[topic] = TopicStats(type_name)
 
-    def has_topic(self, topic: str) -> bool:
-        """True once ``topic`` is registered."""
-        return topic in self._connections
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic (a consistent copy)."""
+        with self._lock:
+            return {topic: stats.count for topic, stats in self.stats.items()}
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         """Append one serialized message (CDR) received at ``timestamp_ns``."""

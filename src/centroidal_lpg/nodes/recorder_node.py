@@ -112,7 +112,7 @@ class RecorderNode(Node):
     @property
     def counts(self) -> dict[str, int]:
         """Messages recorded per topic."""
-        return {topic: stats.count for topic, stats in self.writer.stats.items()}
+        return self.writer.counts()
 
     def close(self) -> None:
         """Finish the bag (summary, statistics, metadata.yaml)."""
