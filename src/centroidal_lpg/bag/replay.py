@@ -22,8 +22,8 @@ def rclpy_qos(profiles: list[Qos]):
     first = profiles[0]
     latched = first.durability == QosDurability.TRANSIENT_LOCAL
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else 100,
-                      reliability=ReliabilityPolicy(int(first.reliability)),
-                      durability=DurabilityPolicy(int(first.durability)))
+                      reliability=ReliabilityPolicy(first.reliability.value),
+                      durability=DurabilityPolicy(first.durability.value))
 
 
 def replay(path: Path | str, rate: float = 1.0, topics: list[str] | None = None, node=None,
