@@ -9,14 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from centroidal_lpg.contacts import ContactPatch, ContactPhase, ContactSequence, Step, expand_steps, \
-    validate_sequence
+from centroidal_lpg.contacts import ContactPatch, ContactPhase, ContactSequence
 from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.scenario import load_scenario
 from centroidal_lpg.trajectory import CentroidalState
 from wb_ik import IkError, IkSettings, WholeBodyIk
 from wb_ik.feasibility import JointLimits, feasibility_report
+from wb_ik.motions import solo_crawl, talos_flat_walk, talos_stairs
 from wb_ik.reference import quasi_static_reference
 from wb_ik.settings import LimitSettings, RobotLimitOverride
 
@@ -227,46 +227,10 @@ def test_report_flags_torques_and_limit_violations():
 
 
 # --------------------------------------------------------- whole motions
-def walk_sequence(robot_name: str, steps: list[tuple[str, list[float]]], start: dict[str, list[float]],
-                  swing: float, support: float) -> ContactSequence:
-    robot = load_robot(robot_name)
-    sequence = expand_steps(robot_name, [ContactPatch(n, np.array(p, dtype=float)) for n, p in start.items()],
-                            [Step(n, ContactPatch(n, np.array(p, dtype=float)), swing, support) for n, p in steps],
-                            initial_duration=support, final_duration=support)
-    return validate_sequence(sequence, tuple(robot.config.effectors), robot.config.reach,
-                             robot.config.default_friction)
-
-
-def stairs(rise: float, count: int = 2, tread: float = 0.3) -> ContactSequence:
-    steps = []
-    for k in range(1, count + 1):
-        steps += [("right_sole", [k * tread, -0.085, k * rise]), ("left_sole", [k * tread, 0.085, k * rise])]
-    return walk_sequence("talos", steps, {"left_sole": [0, 0.085, 0], "right_sole": [0, -0.085, 0]}, 0.8, 1.0)
-
-
-def solo_crawl() -> ContactSequence:
-    robot = load_robot("solo12")
-    feet = {n: robot.transform_effector_to_world(robot.q_reference, n)[:3, 3] * [1, 1, 0]
-            for n in robot.config.effectors}
-    start = {n: p.tolist() for n, p in feet.items()}
-    steps = []
-    for _ in range(2):
-        for name in ("HL_FOOT", "FL_FOOT", "HR_FOOT", "FR_FOOT"):
-            feet[name] = feet[name] + [0.06, 0.0, 0.0]
-            steps.append((name, feet[name].tolist()))
-    return walk_sequence("solo12", steps, start, 0.3, 0.6)
-
-
-def flat_walk_quasi_static() -> ContactSequence:
-    steps = [("right_sole", [0.15, -0.085, 0]), ("left_sole", [0.30, 0.085, 0]), ("right_sole", [0.45, -0.085, 0]),
-             ("left_sole", [0.60, 0.085, 0]), ("right_sole", [0.60, -0.085, 0])]
-    return walk_sequence("talos", steps, {"left_sole": [0, 0.085, 0], "right_sole": [0, -0.085, 0]}, 0.8, 1.0)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name,robot_name,make,torques_within_limits", [
-    ("flat walk", "talos", flat_walk_quasi_static, True), ("stairs 10 cm", "talos", lambda: stairs(0.10), False),
-    ("stairs 15 cm", "talos", lambda: stairs(0.15), False), ("crawl", "solo12", solo_crawl, True)])
+    ("flat walk", "talos", talos_flat_walk, True), ("stairs 10 cm", "talos", lambda: talos_stairs(0.10), False),
+    ("stairs 15 cm", "talos", lambda: talos_stairs(0.15), False), ("crawl", "solo12", solo_crawl, True)])
 def test_whole_motion_on_a_quasi_static_reference_is_tracked(name, robot_name, make, torques_within_limits):
     # Quasi-static stair climbing (CoM over the upper foot with the lower leg still behind)
     # takes TALOS's torso to its pitch limit: more torque than it has (the report says so).

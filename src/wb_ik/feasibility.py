@@ -102,27 +102,29 @@ class JointLimits:
         Returns:
             (lower, upper) [rad/s^2], each shape (n,).
         """
-        positions = self.positions(q)
+        limited = self.q_index >= 0
+        unlimited = not limited.all()
+        positions = q[self.q_index]
+        if unlimited:  # no position limit: +-inf bounds whatever the (placeholder) position
+            positions = np.where(limited, positions, 0.0)
         velocities = v[self.v_index]
         low, high = self.inner_bounds(settings.position_margin)
-        with np.errstate(invalid="ignore"):
-            bounds = []
-            for horizon in (dt, max(settings.horizon, dt)):
-                scale = 2.0 / (horizon * horizon)
-                bounds.append((scale * (low - positions - velocities * horizon),
-                               scale * (high - positions - velocities * horizon)))
-        (step_low, step_high), (horizon_low, horizon_high) = bounds
-        unlimited = np.isnan(positions)
-        for array, fill in ((step_low, -np.inf), (step_high, np.inf), (horizon_low, -np.inf),
-                            (horizon_high, np.inf)):
-            array[unlimited] = fill
+        horizon = max(settings.horizon, dt)
+        step_scale, horizon_scale = 2.0 / (dt * dt), 2.0 / (horizon * horizon)
+        step_low = step_scale * (low - positions - velocities * dt)
+        step_high = step_scale * (high - positions - velocities * dt)
         speed = settings.velocity_fraction * self.velocity
-        lower = np.maximum.reduce([step_low, horizon_low, (-speed - velocities) / dt])
-        upper = np.minimum.reduce([step_high, horizon_high, (speed - velocities) / dt])
+        lower = np.maximum(np.maximum(step_low, horizon_scale * (low - positions - velocities * horizon)),
+                           (-speed - velocities) / dt)
+        upper = np.minimum(np.minimum(step_high, horizon_scale * (high - positions - velocities * horizon)),
+                           (speed - velocities) / dt)
         clash = lower > upper
-        lower[clash] = step_low[clash]
-        upper[clash] = step_high[clash]
-        return np.clip(lower, -UNBOUNDED, UNBOUNDED), np.clip(upper, -UNBOUNDED, UNBOUNDED)
+        if clash.any():
+            lower[clash] = step_low[clash]
+            upper[clash] = step_high[clash]
+        if unlimited:
+            return np.clip(lower, -UNBOUNDED, UNBOUNDED), np.clip(upper, -UNBOUNDED, UNBOUNDED)
+        return lower, upper
 
 
 @dataclass(frozen=True)

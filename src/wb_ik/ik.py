@@ -133,11 +133,7 @@ class WholeBodyIk:
         self._limit_rows = np.zeros((n_in, nv))
         self._limit_rows[np.arange(n_in), self.limits.v_index] = 1.0
         self._identity = np.eye(nv)
-        # Torque-aware regularisation: (M_jj a_j / effort_j)^2 approximates (tau_j / effort_j)^2,
-        # with the joint-space inertia of the reference posture.
-        inertia = np.diag(pin.crba(self.model, self.model.createData(), robot_model.q_reference))
-        self._torque_weights = self.settings.qp.torque_weight * (
-            inertia[self.limits.v_index] / np.where(self.limits.effort > 0, self.limits.effort, np.inf)) ** 2
+        self._diagonal = np.arange(nv) * (nv + 1)  # flat indices of the Hessian's diagonal
         self._qps: dict[int, proxqp.dense.QP] = {}
         self.q = self.q_posture.copy()
         self.v = np.zeros(nv)
@@ -273,11 +269,11 @@ class WholeBodyIk:
         active_rows = rows[:count]
         hessian = active_rows.T @ active_rows
         gradient = -(active_rows.T @ targets[:count])
-        hessian += settings.qp.regularization * self._identity
-        hessian[self.limits.v_index, self.limits.v_index] += self._torque_weights
         gains = settings.posture
         posture_desired = gains.kp * pin.difference(model, q, self.q_posture)[6:] - gains.kd * v[6:]
-        hessian[6:, 6:] += gains.weight * self._identity[6:, 6:]
+        diagonal = hessian.reshape(-1)  # a view: adds the regularisation and the posture in place
+        diagonal[self._diagonal[:6]] += settings.qp.regularization
+        diagonal[self._diagonal[6:]] += settings.qp.regularization + gains.weight
         gradient[6:] -= gains.weight * posture_desired
 
         # dt = 0 evaluates the step without moving; the bounds then use the horizon alone.
@@ -288,14 +284,16 @@ class WholeBodyIk:
         if not np.all(np.isfinite(a)):
             a = -v / max(dt, settings.limits.horizon)  # brake rather than integrate garbage
 
-        residuals: dict[str, float] = {}
-        for name, start, size, root in blocks:
-            residuals[name] = float(np.linalg.norm(rows[start:start + size] @ a
-                                                   - targets[start:start + size])) / root
+        # Task residual norms, in the tasks' units (the cost rows are scaled by sqrt(weight)).
+        squared = (rows[:count] @ a - targets[:count]) ** 2
+        starts = [start for _, start, _, _ in blocks]
+        residuals = {name: float(np.sqrt(value)) / root for (name, _, _, root), value
+                     in zip(blocks, np.add.reduceat(squared, starts))} if blocks else {}
         residuals["posture"] = float(np.linalg.norm(a[6:] - posture_desired))
-        for name, start, size in eq_blocks:
-            residuals[name] = float(np.linalg.norm(self._eq_rows[start:start + size] @ a
-                                                   - self._eq_targets[start:start + size]))
+        if eq_blocks:
+            squared = (self._eq_rows[:n_eq] @ a - self._eq_targets[:n_eq]) ** 2
+            for (name, _, _), value in zip(eq_blocks, np.add.reduceat(squared, [b[1] for b in eq_blocks])):
+                residuals[name] = float(np.sqrt(value))
 
         if dt > 0:
             self.q = pin.integrate(model, q, (v + 0.5 * dt * a) * dt)

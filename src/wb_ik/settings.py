@@ -51,15 +51,11 @@ class QpSettings:
         eps_abs: Absolute tolerance on the KKT residuals.
         max_iter: Iteration limit.
         regularization: Weight of ||a||^2 in the cost [-].
-        torque_weight: Weight of sum_j (M_jj a_j / effort_j)^2, the joint
-            torques' share of their limits (inertia of the reference
-            posture) [-]: motions go to the joints that can afford them.
     """
 
     eps_abs: float = 1e-7
     max_iter: int = 500
     regularization: float = 1e-6
-    torque_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -213,9 +209,8 @@ class IkSettings:
                 raise ConfigError(source, name, "weight, kp and kd must be >= 0")
         if min(self.contact.kp, self.contact.kd) < 0:
             raise ConfigError(source, "contact", "kp and kd must be >= 0")
-        if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0 \
-                or self.qp.torque_weight < 0:
-            raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0, torque_weight >= 0")
+        if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0:
+            raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0")
         if self.limits.position_margin < 0 or self.limits.horizon <= 0 \
                 or not 0 < self.limits.velocity_fraction <= 1:
             raise ConfigError(source, "limits",

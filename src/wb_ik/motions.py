@@ -1,0 +1,73 @@
+"""Contact sequences that exercise the IK without scenario files: a slow
+flat walk and stairs for TALOS, a crawl for Solo-12. Their phases are long
+enough for :func:`wb_ik.reference.quasi_static_reference` (1 s of double
+support), unlike the scenarios of ``config/scenarios`` which are timed for
+the LPG's dynamic plans."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from centroidal_lpg.contacts import ContactPatch, ContactSequence, Step, expand_steps, validate_sequence
+from centroidal_lpg.robot import load_robot
+
+TALOS_FEET = {"left_sole": [0.0, 0.085, 0.0], "right_sole": [0.0, -0.085, 0.0]}
+"""TALOS sole positions at rest [m]."""
+
+
+def walk_sequence(robot_name: str, start: dict[str, list[float]], steps: list[tuple[str, list[float]]],
+                  swing_duration: float, support_duration: float) -> ContactSequence:
+    """Validated sequence from footholds (flat patches).
+
+    Args:
+        robot_name: Robot config name.
+        start: Initial contacts, effector -> position [m].
+        steps: (effector, new position [m]) in order.
+        swing_duration: Length of each swing phase [s].
+        support_duration: Length of each support phase, and of the first and last [s].
+    """
+    robot = load_robot(robot_name)
+    sequence = expand_steps(robot_name, [ContactPatch(n, np.array(p, dtype=float)) for n, p in start.items()],
+                            [Step(n, ContactPatch(n, np.array(p, dtype=float)), swing_duration, support_duration)
+                             for n, p in steps],
+                            initial_duration=support_duration, final_duration=support_duration)
+    return validate_sequence(sequence, tuple(robot.config.effectors), robot.config.reach,
+                             robot.config.default_friction)
+
+
+def talos_flat_walk() -> ContactSequence:
+    """The footholds of ``config/scenarios/flat_walk.yaml``, 1 s double support."""
+    steps = [("right_sole", [0.15, -0.085, 0.0]), ("left_sole", [0.30, 0.085, 0.0]),
+             ("right_sole", [0.45, -0.085, 0.0]), ("left_sole", [0.60, 0.085, 0.0]),
+             ("right_sole", [0.60, -0.085, 0.0])]
+    return walk_sequence("talos", TALOS_FEET, steps, 0.8, 1.0)
+
+
+def talos_stairs(rise: float, count: int = 2, tread: float = 0.3) -> ContactSequence:
+    """Up ``count`` stairs of ``rise`` [m] and ``tread`` [m], both feet on each."""
+    steps = []
+    for k in range(1, count + 1):
+        steps += [("right_sole", [k * tread, -0.085, k * rise]), ("left_sole", [k * tread, 0.085, k * rise])]
+    return walk_sequence("talos", TALOS_FEET, steps, 0.8, 1.0)
+
+
+def solo_crawl(stride: float = 0.06, cycles: int = 2) -> ContactSequence:
+    """One foot at a time (hind-left, front-left, hind-right, front-right), ``stride`` [m] each."""
+    robot = load_robot("solo12")
+    feet = {n: robot.transform_effector_to_world(robot.q_reference, n)[:3, 3] * [1.0, 1.0, 0.0]
+            for n in robot.config.effectors}
+    start = {n: p.tolist() for n, p in feet.items()}
+    steps = []
+    for _ in range(cycles):
+        for name in ("HL_FOOT", "FL_FOOT", "HR_FOOT", "FR_FOOT"):
+            feet[name] = feet[name] + [stride, 0.0, 0.0]
+            steps.append((name, feet[name].tolist()))
+    return walk_sequence("solo12", start, steps, 0.3, 0.6)
+
+
+MOTIONS = {
+    "talos": {"walk_quasi_static": talos_flat_walk, "stairs_10cm_quasi_static": lambda: talos_stairs(0.10),
+              "stairs_15cm_quasi_static": lambda: talos_stairs(0.15)},
+    "solo12": {"crawl_quasi_static": solo_crawl},
+}
+"""Per robot, named sequence builders."""
