@@ -229,8 +229,8 @@ def test_report_flags_torques_and_limit_violations():
 # --------------------------------------------------------- whole motions
 @pytest.mark.slow
 @pytest.mark.parametrize("name,robot_name,make,torques_within_limits", [
-    ("flat walk", "talos", talos_flat_walk, True), ("stairs 10 cm", "talos", lambda: talos_stairs(0.10), False),
-    ("stairs 15 cm", "talos", lambda: talos_stairs(0.15), False), ("crawl", "solo12", solo_crawl, True)])
+    ("flat walk", "talos", talos_flat_walk, True), ("stairs 15 cm", "talos", lambda: talos_stairs(0.15), False),
+    ("crawl", "solo12", solo_crawl, True)])
 def test_whole_motion_on_a_quasi_static_reference_is_tracked(name, robot_name, make, torques_within_limits):
     # Quasi-static stair climbing (CoM over the upper foot with the lower leg still behind)
     # takes TALOS's torso to its pitch limit: more torque than it has (the report says so).

@@ -1,0 +1,46 @@
+"""Whole-body IK on the LPG's centroidal plans (issue 6 validation): for every
+scenario of config/scenarios, the OCP's plan is tracked with CoM error
+<= 1 cm RMS, feet in contact drifting <= 1 mm and no joint limit violated."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
+from centroidal_lpg.robot import CONFIG_DIR, load_robot
+from centroidal_lpg.scenario import load_scenario
+from wb_ik import WholeBodyIk
+
+SCENARIOS = sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.yaml"))
+DT = 0.005
+
+
+def lpg_plan(robot, sequence):
+    """The OCP over the whole sequence (its default window: + 0.2 s at rest)."""
+    settings = OcpSettings.from_yaml()
+    intervals = max(4, int(round((sequence.duration + 0.2) * settings.intervals_per_second)))
+    return CentroidalOcp(robot, settings, intervals).solve(sequence)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_lpg_plan_is_tracked_by_the_whole_body(name):
+    scenario = load_scenario(name)
+    robot = load_robot(scenario.sequence.robot)
+    solution = lpg_plan(robot, scenario.sequence)
+    assert solution.converged, solution.status
+    result = WholeBodyIk(robot).track(scenario.sequence, solution.trajectory, DT)
+    report = result.report
+    assert report.qp_failures == 0, report.message
+    assert report.com_rms_m <= 0.01, report.message
+    assert report.contact_drift_m <= 0.001, report.message
+    assert report.limit_violations == 0, report.message
+    assert report.touchdown_error_m <= 0.005, report.message
+    # Every contact of the last phase is where the plan put it.
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, result.q[-1])
+    for patch in scenario.sequence.phases[-1].contacts:
+        reached = data.oMf[robot.frame_ids[patch.effector]].translation
+        np.testing.assert_allclose(reached, patch.position_world, atol=5e-3)
