@@ -9,7 +9,7 @@ tracked at 200 Hz (the OCP is solved once per scenario, offline, before). Each s
 first 5 steps of a motion, which build the QPs, are left out). Writes
 ``tests/benchmarks/results/ik.json`` (per robot: ``step_median_s``,
 ``step_p99_s`` and one tracking row per motion) and ``ik.png`` (CoM and feet
-of the first TALOS motion). ``--quick`` tracks the first motion per robot only.
+of TALOS on the first LPG plan, else on the first motion). ``--quick`` tracks the first motion per robot only.
 """
 
 from __future__ import annotations
@@ -150,8 +150,11 @@ def main() -> int:
                          "joint_limit_margin_min_rad": report.joint_limit_margin_min,
                          "torque_ratio_max": report.torque_ratio_max, "qp_failures": report.qp_failures,
                          "success": report.success, "message": report.message})
-            if first_plot is None and robot_name == "talos":
-                first_plot = (robot, result, trajectory, f"TALOS {name}: IK (solid) vs reference (dashed)")
+            # Plot the first TALOS motion, or its first LPG plan when there is one.
+            if robot_name == "talos" and (first_plot is None or (name.endswith("_lpg")
+                                                                 and not first_plot[-1].startswith("TALOS lpg"))):
+                label = "lpg " if name.endswith("_lpg") else ""
+                first_plot = (robot, result, trajectory, f"TALOS {label}{name}: IK (solid) vs reference (dashed)")
         wall, cpu = np.concatenate(walls), np.concatenate(cpus)
         output["robots"][robot_name] = {
             "nv": robot.model.nv, "steps_timed": len(wall),
