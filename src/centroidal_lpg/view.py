@@ -31,6 +31,8 @@ from .viz.meshes import parse_visuals, visual_mesh
 SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4")
 FRAME_RATE = 30.0
 """Replay updates per second of wall time [Hz]."""
+CAMERA_OFFSET = np.array([1.2, -2.0, 0.35])
+"""Camera position relative to the robot's base [m]: front left, slightly above."""
 
 
 def _wxyz(quaternion_xyzw: np.ndarray) -> np.ndarray:
@@ -108,7 +110,15 @@ class Replay:
 
     @property
     def times(self) -> np.ndarray:
+        """Replay timeline: the ``/tf`` message times [s]."""
         return self.scene.times
+
+    def base_position(self, index: int) -> np.ndarray:
+        """World position of the TF tree's root link (the floating base) at
+        ``/tf`` message ``index`` [m], shape (3,)."""
+        roots = [child for child, (parent, _) in self.scene.tf[index][1].items() if parent == "world"]
+        poses = self.world_poses[index]
+        return poses[roots[0]][:3, 3].copy() if roots and roots[0] in poses else np.zeros(3)
 
     def write_status(self, **updates) -> None:
         self.status.update(updates)
@@ -200,6 +210,31 @@ def _quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
     return quaternion_from_rotation(rotation)
 
 
+def open_replay(bag: Path, server, status_file: Path | None = None) -> Replay:
+    """Load a bag into a viser server: ground grid, robot, markers at the
+    first frame, camera on the robot.
+
+    Raises:
+        FileNotFoundError: No bag at ``bag``.
+        ValueError: The bag has no ``/tf`` message.
+    """
+    scene = read_scene_bag(bag)
+    if not scene.tf:
+        raise ValueError(f"{bag} has no /tf message: record the viz node (topics: {sorted(scene.topics)})")
+    server.scene.set_up_direction("+z")
+    replay = Replay(scene, server, scene.world_poses(), status_file=status_file)
+    times = replay.times
+    replay.write_status(bag=str(bag), url=f"http://127.0.0.1:{server.get_port()}", frames=len(times),
+                        duration_s=float(times[-1] - times[0]), clients=0, camera_updates=0)
+    server.scene.add_grid("/ground", width=12.0, height=12.0, cell_size=0.25, section_size=1.0)
+    replay.build_robot()
+    look_at = replay.base_position(0)
+    server.initial_camera.look_at = look_at
+    server.initial_camera.position = look_at + CAMERA_OFFSET
+    replay.show(float(times[0]))
+    return replay
+
+
 def serve(bag: Path, host: str = "127.0.0.1", port: int = 8080, status_file: Path | None = None,
           paused: bool = False, duration_s: float | None = None) -> None:
     """Load a bag and serve its replay until interrupted (or ``duration_s``).
@@ -210,22 +245,16 @@ def serve(bag: Path, host: str = "127.0.0.1", port: int = 8080, status_file: Pat
     """
     import viser
 
-    scene = read_scene_bag(bag)
-    if not scene.tf:
-        raise ValueError(f"{bag} has no /tf message: record the viz node (topics: {sorted(scene.topics)})")
+    if not Path(bag).exists():
+        raise FileNotFoundError(f"no bag at {bag}")
     server = viser.ViserServer(host=host, port=port, verbose=False)
-    server.scene.set_up_direction("+z")
-    replay = Replay(scene, server, scene.world_poses(), status_file=status_file)
+    try:
+        replay = open_replay(Path(bag), server, status_file)
+    except (FileNotFoundError, ValueError):
+        server.stop()
+        raise
+    replay.write_status(url=f"http://{host}:{server.get_port()}")
     times = replay.times
-    replay.write_status(bag=str(bag), url=f"http://{host}:{server.get_port()}", frames=len(times),
-                        duration_s=float(times[-1] - times[0]), clients=0, camera_updates=0)
-    server.scene.add_grid("/ground", width=12.0, height=12.0, cell_size=0.25, section_size=1.0)
-    replay.build_robot()
-    root = next((link for link, parent in _roots(scene)), None)
-    look_at = replay.world_poses[0].get(root, np.eye(4))[:3, 3] if root else np.zeros(3)
-    server.initial_camera.look_at = look_at
-    server.initial_camera.position = look_at + np.array([1.6, -2.6, 0.6])
-
     gui = server.gui
     gui.add_markdown(f"**{bag.name}**: {len(times)} frames, {times[-1] - times[0]:.2f} s")
     playing = gui.add_checkbox("Play", initial_value=not paused)
@@ -244,7 +273,6 @@ def serve(bag: Path, host: str = "127.0.0.1", port: int = 8080, status_file: Pat
             replay.write_status(camera_updates=replay.status["camera_updates"] + 1)
 
     server.on_client_connect(on_connect)
-    replay.show(float(times[0]))
     print(f"view: serving {replay.status['url']} ({len(times)} frames); Ctrl+C stops", flush=True)
     replay.write_status(ready=True)
     started = time.monotonic()
@@ -268,14 +296,6 @@ def serve(bag: Path, host: str = "127.0.0.1", port: int = 8080, status_file: Pat
         pass
     finally:
         server.stop()
-
-
-def _roots(scene: RecordedScene):
-    """(child, parent) of TF edges whose parent is the world."""
-    edges = dict(scene.static_edges)
-    for _, dynamic in scene.tf[:1]:
-        edges.update(dynamic)
-    return [(child, parent) for child, (parent, _) in edges.items() if parent == "world"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -122,13 +122,21 @@ class HeadlessPage:
             time.sleep(0.1)
         time.sleep(settle_s)
 
-    def screenshot(self, path: Path, stable_s: float = 30.0, tolerance: float = 0.02) -> Path:
+    def add_style(self, css: str) -> None:
+        """Add a style sheet to the loaded page (e.g. to hide overlays in a render)."""
+        self.command("Runtime.evaluate", expression=(
+            "const style = document.createElement('style');"
+            f"style.textContent = {json.dumps(css)}; document.head.appendChild(style);"))
+
+    def screenshot(self, path: Path, stable_s: float = 60.0, tolerance: float = 0.02, repeats: int = 3,
+                   interval_s: float = 1.0) -> Path:
         """Save the viewport as a PNG once it stopped changing.
 
-        The page fades its canvas in and software WebGL draws slowly, so
-        shots are taken every 0.5 s until two in a row differ by less than
+        The viewer fades its scene in after loading and software WebGL draws
+        slowly (a shot can take seconds while it works), so shots are taken
+        every ``interval_s`` until ``repeats`` in a row differ by less than
         ``tolerance`` (mean absolute difference, 0-255 scale), for at most
-        ``stable_s`` [s].
+        ``stable_s`` [s]; the last shot is saved either way.
         """
         import io
 
@@ -136,17 +144,17 @@ class HeadlessPage:
         from PIL import Image
 
         deadline = time.monotonic() + stable_s
-        previous = None
+        previous, same = None, 1
         while True:
             data = base64.b64decode(self.command("Page.captureScreenshot", format="png")["data"])
             pixels = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=float)
-            if previous is not None and previous.shape == pixels.shape \
-                    and np.abs(pixels - previous).mean() < tolerance:
-                break
-            if time.monotonic() > deadline:
+            unchanged = previous is not None and previous.shape == pixels.shape \
+                and np.abs(pixels - previous).mean() < tolerance
+            same = same + 1 if unchanged else 1
+            if same >= repeats or time.monotonic() > deadline:
                 break
             previous = pixels
-            time.sleep(0.5)
+            time.sleep(interval_s)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data)
