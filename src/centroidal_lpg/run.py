@@ -107,9 +107,12 @@ class SteppedPipeline:
             from .nodes.ik_node import IkNode
 
             self.ik = IkNode(**params(robot=options.robot))
+        from .nodes.viz_node import VizNode
+
+        self.viz = VizNode(**params(robot=options.robot, scenario=options.scenario))
         self.extra = [make(**params()) for make in options.extra_nodes]
         self.nodes = [self.runner, self.recorder, self.contact_sequence, self.lpg] \
-            + ([self.ik] if self.ik else []) + self.extra
+            + ([self.ik] if self.ik else []) + [self.viz] + self.extra
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         for node in self.nodes:
             self.executor.add_node(node)
@@ -158,6 +161,8 @@ class SteppedPipeline:
         if self.ik is not None:
             references = self.lpg.published.get("/centroidal_reference", 0)
             _wait(lambda: self.ik.steps + self.ik.ignored >= references, "the IK to take the references")
+            joint_states = self.ik.published.get("/joint_states", 0)
+            _wait(lambda: self.viz.frames >= joint_states, "the viz node to draw every joint state")
 
         def recorded() -> bool:
             self.recorder.discover()
@@ -269,6 +274,10 @@ def run_realtime(options: RunOptions) -> Path:
         from .nodes.ik_node import IkNode
 
         nodes.append(IkNode(parameter_overrides=[Parameter("robot", value=options.robot)]))
+    from .nodes.viz_node import VizNode
+
+    nodes.append(VizNode(parameter_overrides=[Parameter("robot", value=options.robot),
+                                              Parameter("scenario", value=options.scenario)]))
     executor = MultiThreadedExecutor(num_threads=4)
     for node in nodes:
         executor.add_node(node)
@@ -316,6 +325,8 @@ def run_processes(options: RunOptions) -> Path:
     if _wb_ik_available():
         commands.append((python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
                                    "--rate", str(options.rate)], "/joint_states"))
+    commands.append((python + ["centroidal_lpg.nodes.viz_node", "--robot", options.robot,
+                               "--scenario", options.scenario], "/robot_description"))
     commands.append((python + ["centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot,
                                "--scenario", options.scenario, "--start-delay", "1.5"], "/contact_sequence"))
     rclpy.init()
