@@ -10,6 +10,7 @@ from centroidal_lpg.cwc import (ExactCwc, QuadraticCwc, build_quadratic_cwc, cas
 from centroidal_lpg.cwc.direction import plane_basis
 from centroidal_lpg.cwc.examples import talos_stance
 from centroidal_lpg.cwc.rays import rotation_contact_to_world, wrench_rays, wrench_span
+from centroidal_lpg.exceptions import SolverError
 from centroidal_lpg.robot import load_robot_config
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -334,3 +335,31 @@ def test_alpha_rows_order_the_scalings():
     assert rows[0].inside_fraction == 0.0 and rows[-1].inside_fraction == 1.0
     assert rows[0].volume_ratio > 1.0 > rows[1].volume_ratio > rows[2].volume_ratio
     assert rows[-1].section_inside_fraction == 1.0
+
+
+def test_cones_containing_a_line_are_refused():
+    """Two opposite hands with much friction can squeeze without limit: the
+    cone contains a line, QP (18) has no solution."""
+    with pytest.raises(SolverError) as error:
+        build_quadratic_cwc([[0.0, 0.5, 1.0], [0.0, -0.5, 1.0]], [[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]], 1.2)
+    assert error.value.status == "not_pointed"
+
+
+def test_seeded_random_sets_either_build_a_valid_cone_or_raise():
+    rng = np.random.default_rng(123)
+    built_count = 0
+    for _ in range(40):
+        count = int(rng.integers(1, 12))
+        contacts = make_contact_set(rng.uniform(-1, 1, size=(count, 3)),
+                                    UP + rng.uniform(0, 1.2) * rng.normal(size=(count, 3)),
+                                    rng.uniform(0.1, 1.2, count), rng.uniform(-1, 1, 3))
+        try:
+            cone = cone_of(contacts)
+        except SolverError as error:
+            assert error.status in ("not_pointed", "not_bounded")
+            continue
+        built_count += 1
+        assert cone.centre_offset <= 1e-3
+        assert cone.contains(wrench_rays(contacts).T, alpha=1.0, tol=1e-7).all()
+        assert cone.contains(wrench_rays(contacts, 64, circumscribed=True).T, alpha=1.0, tol=1e-7).all()
+    assert built_count >= 25

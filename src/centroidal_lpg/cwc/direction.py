@@ -9,6 +9,10 @@ import proxsuite
 from ..exceptions import SolverError
 from .ellipsoid import Ellipsoid
 
+QP_MAX_ITERATIONS = 100
+"""Cap on ProxSuite iterations: a feasible QP (18) converges in tens; an
+infeasible one (a cone that is not pointed) would otherwise run for minutes."""
+
 RAY_MARGIN = 1e-3
 """Lower bound on ``lambda_i . d`` in QP (18): the strict ``> 0`` made
 numerically meaningful for unit rays and a direction of norm about 1."""
@@ -32,6 +36,8 @@ def initial_direction(rays: np.ndarray) -> np.ndarray:
     dim, count = rays.shape
     qp = proxsuite.proxqp.dense.QP(dim, 0, count)
     qp.settings.eps_abs = 1e-9
+    qp.settings.max_iter = QP_MAX_ITERATIONS
+    qp.settings.max_iter_in = QP_MAX_ITERATIONS
     qp.settings.verbose = False
     qp.init(count * np.eye(dim), -rays.sum(axis=1), None, None, np.ascontiguousarray(rays.T),
             np.full(count, RAY_MARGIN), np.full(count, 1e20))
@@ -39,8 +45,8 @@ def initial_direction(rays: np.ndarray) -> np.ndarray:
     direction = qp.results.x
     status = qp.results.info.status
     if status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or (rays.T @ direction).min() <= 0.0:
-        raise SolverError(str(status), qp.results.info.iter,
-                          "QP (18) found no direction cutting every ray: the contact cone is not pointed")
+        raise SolverError("not_pointed", qp.results.info.iter,
+                          f"QP (18) found no direction cutting every ray ({status}): the contact cone is not pointed")
     return direction / np.linalg.norm(direction)
 
 

@@ -43,6 +43,7 @@ import numpy as np
 from .casadi_form import casadi_margin
 from .direction import antipodal_direction, initial_direction, plane_basis
 from .ellipsoid import DEFAULT_TOLERANCE, Ellipsoid, minimum_volume_ellipsoid
+from ..exceptions import SolverError
 from .rays import ContactSet, make_contact_set, wrench_rays, wrench_span
 
 CHECK_RAYS_PER_CONE = 64
@@ -56,8 +57,12 @@ CENTRE_TOLERANCE = 1e-3
 of the ellipsoid's own radius (each 1e-3 costs about 0.5 % of the
 guaranteed alpha)."""
 
-MAX_DIRECTION_UPDATES = 25
-"""Cap on the (ii)-(iii) passes."""
+MAX_DIRECTION_UPDATES = 50
+"""Cap on the (ii)-(iii) passes (TALOS needs 1 to 4, wide random cones up to 18)."""
+
+MAX_CONTRACTION = 0.7
+"""Largest contraction rate used for over-relaxation (factor 1 / (1 - rate)
+<= 3.3); larger factors overshoot on wide cones (seeded random sets)."""
 
 
 @dataclass(frozen=True)
@@ -237,18 +242,26 @@ def build_quadratic_cwc_from_contacts(contacts: ContactSet, alpha: float = PAPER
         # The pass contracts the offset linearly; extrapolate with the observed rate.
         if previous_offset is not None:
             rate = offset / previous_offset
-            relaxation = 1.0 / (1.0 - min(rate, 0.8)) if rate < 1.0 else 1.0
+            relaxation = 1.0 / (1.0 - min(rate, MAX_CONTRACTION)) if rate < 1.0 else 1.0
         previous_offset = offset
         target = antipodal_direction(direction, plane, free)
         candidate = direction + relaxation * (target - direction)
         candidate /= np.linalg.norm(candidate)
-        direction = candidate if (candidate @ rays).min() > 0.0 else target
+        if (candidate @ rays).min() <= 0.0:
+            candidate = target
+        if (candidate @ rays).min() <= 0.0:
+            break  # the plane would not cut every ray: keep the last valid one
+        direction = candidate
     centred = minimum_volume_ellipsoid(points, centred=True, eps=eps, weights=weights)
     iterations += centred.iterations
     eigenvalues, axes = np.linalg.eigh(centred.shape)
     shape = plane @ (axes * np.sqrt(eigenvalues)) @ axes.T @ plane.T
     check_rays = basis.T @ wrench_rays(contacts, CHECK_RAYS_PER_CONE, circumscribed=True)
-    inflation = max(1.0, float((np.linalg.norm(shape @ check_rays, axis=0) / (direction @ check_rays)).max()))
+    heights = direction @ check_rays
+    if heights.min() <= 0.0:
+        raise SolverError("not_bounded", update, "a friction cone reaches the plane orthogonal to the axis: no "
+                          "quadratic cone around it contains the exact CWC (try more rays_per_cone)")
+    inflation = max(1.0, float((np.linalg.norm(shape @ check_rays, axis=0) / heights).max()))
     shape = shape / inflation
     return QuadraticCwc(basis=basis, direction=direction, shape=0.5 * (shape + shape.T), alpha=float(alpha),
                         reference_point=contacts.reference_point.copy(),
@@ -290,7 +303,9 @@ def build_quadratic_cwc(points_world, normals_world, mu, alpha: float = PAPER_AL
 
     Raises:
         ValueError: Invalid contact data.
-        SolverError: The contact cones do not form a pointed cone.
+        SolverError: The contact cones do not form a pointed cone (QP (18)
+            infeasible), or a friction cone is not inside the half-space
+            ``d . z > 0`` of the axis found (status ``not_bounded``).
     """
     contacts = make_contact_set(points_world, normals_world, mu, reference_point)
     return build_quadratic_cwc_from_contacts(contacts, alpha, rays_per_cone, eps)
