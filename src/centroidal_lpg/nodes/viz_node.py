@@ -182,10 +182,11 @@ class VizNode(CountingNode):
             forces = {c.effector: (np.array([xyz_of(pt.position) for pt in c.points]).reshape(-1, 3),
                                    np.array([xyz_of(pt.force) for pt in c.points]).reshape(-1, 3))
                       for c in reference.contacts}
-        frame = self.scene.frame(time_s, q, reference_com, forces)
+        with_markers = time_s >= self._next_markers_s - 1e-6
+        frame = self.scene.frame(time_s, q, reference_com, forces, with_markers)
         self.tf_publisher.publish(tf_message(frame.tf, time_s))
         self.frames += 1
-        if time_s >= self._next_markers_s - 1e-6:
+        if with_markers:
             for topic, markers in frame.markers.items():
                 self.marker_publishers[topic].publish(marker_array_msg(markers, time_s))
             self._next_markers_s = time_s + self.marker_period

@@ -187,11 +187,12 @@ def write_motion_bag(path: Path | str, robot: RobotModel, sequence: ContactSeque
             stamp = start_time + t
             state = reference.state_at(t) if reference is not None else None
             forces = forces_from_state(state, sequence, robot) if state is not None else None
-            frame = builder.frame(stamp, q_t, None if state is None else state.com, forces)
+            with_markers = t >= next_markers - 1e-9
+            frame = builder.frame(stamp, q_t, None if state is None else state.com, forces, with_markers)
             writer.write_joint_state(names, joint_positions_from_q(robot.model, q_t), stamp)
             writer.write_base_pose(q_t[:3], q_t[3:7], stamp)
             writer.write_tf(frame.tf, stamp)
-            if t >= next_markers - 1e-9:
+            if with_markers:
                 for topic, markers in frame.markers.items():
                     writer.write_markers(topic, markers, stamp)
                 next_markers += marker_period

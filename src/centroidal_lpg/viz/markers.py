@@ -95,13 +95,10 @@ def _sole_polygon_world(patch: ContactPatch, effector: EffectorConfig, lift: flo
     return corners + lift * patch.normal_world
 
 
-def contact_markers(sequence: ContactSequence, config: RobotConfig, time: float,
-                    frame_id: str = "world") -> list[Marker]:
-    """Contact patches: every planned placement as an outline (ns ``planned``)
-    and the contacts active at ``time`` [s from the sequence start] filled
-    (ns ``active``). Planar soles are polygons at their placements, point
-    contacts spheres.
-    """
+def planned_contact_markers(sequence: ContactSequence, config: RobotConfig,
+                            frame_id: str = "world") -> list[Marker]:
+    """Every placement of the sequence once, as an outline (ns ``planned``):
+    planar soles as closed polygons, point contacts as small spheres."""
     markers: list[Marker] = []
     seen: list[tuple[str, np.ndarray]] = []
     for phase in sequence.phases:
@@ -120,8 +117,15 @@ def contact_markers(sequence: ContactSequence, config: RobotConfig, time: float,
             else:
                 markers.append(Marker("planned", len(markers), MarkerType.SPHERE, frame_id, position=position,
                                       scale=np.full(3, 0.03), color=color))
-    active = sequence.phase_at(time)
-    for index, patch in enumerate(active.contacts):
+    return markers
+
+
+def active_contact_markers(sequence: ContactSequence, config: RobotConfig, time: float,
+                           frame_id: str = "world") -> list[Marker]:
+    """The contacts active at ``time`` [s from the sequence start], filled
+    (ns ``active``): planar soles as two triangles, point contacts as spheres."""
+    markers = []
+    for index, patch in enumerate(sequence.phase_at(time).contacts):
         effector = config.effectors[patch.effector]
         color = effector_color(config, patch.effector, 0.9)
         if effector.kind == "planar":
@@ -133,6 +137,13 @@ def contact_markers(sequence: ContactSequence, config: RobotConfig, time: float,
                                   position=np.asarray(patch.position_world, dtype=float),
                                   scale=np.full(3, 0.06), color=color))
     return markers
+
+
+def contact_markers(sequence: ContactSequence, config: RobotConfig, time: float,
+                    frame_id: str = "world") -> list[Marker]:
+    """Planned placements (outlines) and the contacts active at ``time`` (filled)."""
+    return planned_contact_markers(sequence, config, frame_id) \
+        + active_contact_markers(sequence, config, time, frame_id)
 
 
 def cone_triangles(apex: np.ndarray, axis: np.ndarray, half_angle: float, height: float,

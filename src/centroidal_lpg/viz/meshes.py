@@ -14,6 +14,7 @@ Two ways a bag shows the robot elsewhere:
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import xml.etree.ElementTree as ElementTree
@@ -180,6 +181,12 @@ def visual_mesh(visual: LinkVisual, max_faces: int = 600):
 def robot_mesh_markers(urdf_text: str, max_faces: int = 600) -> list[Marker]:
     """Every link visual as a TRIANGLE_LIST marker in its link's frame
     (ns ``robot``, frame-locked), so a bag shows the robot with no mesh file."""
+    return list(_robot_mesh_markers(urdf_text, max_faces))
+
+
+@functools.lru_cache(maxsize=4)
+def _robot_mesh_markers(urdf_text: str, max_faces: int) -> tuple[Marker, ...]:
+    # Loading and decimating TALOS's meshes takes ~1 s: once per process.
     markers = []
     for visual in parse_visuals(urdf_text):
         mesh = visual_mesh(visual, max_faces)
@@ -192,4 +199,4 @@ def robot_mesh_markers(urdf_text: str, max_faces: int = 600) -> list[Marker]:
                               scale=np.ones(3), color=np.asarray(visual.color, dtype=float),
                               points=np.asarray(mesh.vertices)[np.asarray(mesh.faces)].reshape(-1, 3),
                               frame_locked=True))
-    return markers
+    return tuple(markers)

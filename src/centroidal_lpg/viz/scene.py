@@ -15,8 +15,8 @@ from ..robot import RobotModel
 from ..scenario import Box
 from ..trajectory import CentroidalState
 from .kinematics import LinkKinematics, TfEdge
-from .markers import (Marker, com_markers, contact_markers, contact_points_world, delete_all,
-                      force_markers, friction_cone_markers, terrain_markers)
+from .markers import (Marker, active_contact_markers, com_markers, contact_points_world, delete_all,
+                      force_markers, friction_cone_markers, planned_contact_markers, terrain_markers)
 from .meshes import robot_description, robot_mesh_markers
 
 DYNAMIC_MARKER_TOPICS = ("markers/contacts", "markers/com", "markers/forces")
@@ -91,6 +91,7 @@ class SceneBuilder:
         self.trail_spacing = trail_spacing
         self.sequence: ContactSequence | None = None
         self.sequence_start = 0.0
+        self._planned: list[Marker] = []
         self._reference_trail = _Trail(trail_spacing)
         self._realised_trail = _Trail(trail_spacing)
 
@@ -98,6 +99,7 @@ class SceneBuilder:
         """Use a new contact sequence, its first phase starting at ``start_time`` [s]."""
         self.sequence = sequence
         self.sequence_start = start_time
+        self._planned = planned_contact_markers(sequence, self.robot.config, self.world_frame)
         self._reference_trail = _Trail(self.trail_spacing)
         self._realised_trail = _Trail(self.trail_spacing)
 
@@ -116,7 +118,7 @@ class SceneBuilder:
                 "markers/robot": robot_mesh_markers(self.robot_description(), max_faces)}
 
     def frame(self, time: float, q: np.ndarray, reference_com: np.ndarray | None = None,
-              forces: ContactForces | None = None) -> SceneFrame:
+              forces: ContactForces | None = None, with_markers: bool = True) -> SceneFrame:
         """TF and markers at ``time`` [s] for configuration ``q``.
 
         Args:
@@ -124,24 +126,31 @@ class SceneBuilder:
             q: Pinocchio configuration [base xyz, quaternion xyzw, joints].
             reference_com: CoM reference [m], shape (3,), or None.
             forces: Contact points and forces to draw, or None.
+            with_markers: False: TF and the CoM paths only (markers stay
+                empty), for instants whose markers are not published.
         """
         import pinocchio as pin
 
         edges = [edge for edge in self.kinematics.edges(q) if not edge.static]
         realised_com = pin.centerOfMass(self.robot.model, self.kinematics.data, np.asarray(q, dtype=float)).copy()
+        reference = None if reference_com is None else np.asarray(reference_com, dtype=float)
+        reference_trail = self._reference_trail.add(reference)
+        realised_trail = self._realised_trail.add(realised_com)
+        if not with_markers:
+            return SceneFrame(time, edges, {}, realised_com)
         frame_id = self.world_frame
         contacts, forces_array = [delete_all(frame_id)], [delete_all(frame_id)]
         if self.sequence is not None:
             time_in_sequence = time - self.sequence_start
-            contacts += contact_markers(self.sequence, self.robot.config, time_in_sequence, frame_id)
+            contacts += self._planned
+            contacts += active_contact_markers(self.sequence, self.robot.config, time_in_sequence, frame_id)
             forces_array += friction_cone_markers(self.sequence, self.robot.config, time_in_sequence,
                                                   self.cone_height, frame_id)
         for points, values in (forces or {}).values():
             arrows = force_markers(points, values, self.newtons_per_metre, frame_id=frame_id)
             # Ids restart per effector; keep them unique within the namespace.
             forces_array += [replace(m, id=len(forces_array) + i) for i, m in enumerate(arrows)]
-        reference = None if reference_com is None else np.asarray(reference_com, dtype=float)
-        com = [delete_all(frame_id)] + com_markers(reference, realised_com, self._reference_trail.add(reference),
-                                                   self._realised_trail.add(realised_com), frame_id)
+        com = [delete_all(frame_id)] + com_markers(reference, realised_com, reference_trail, realised_trail,
+                                                   frame_id)
         return SceneFrame(time, edges, {"markers/contacts": contacts, "markers/com": com,
                                         "markers/forces": forces_array}, realised_com)
