@@ -1,8 +1,7 @@
 """Contact sequences that exercise the IK without scenario files: a slow
-flat walk and stairs for TALOS, a crawl for Solo-12. Their phases are long
-enough for :func:`wb_ik.reference.quasi_static_reference` (1 s of double
-support), unlike the scenarios of ``config/scenarios`` which are timed for
-the LPG's dynamic plans."""
+flat walk and stairs for TALOS, a crawl for Solo-12 (``MOTIONS``: phases long
+enough for :func:`wb_ik.reference.quasi_static_reference`, 1 s of double
+support), and stairs timed like the paper's for the LPG (``LPG_MOTIONS``)."""
 
 from __future__ import annotations
 
@@ -43,12 +42,13 @@ def talos_flat_walk() -> ContactSequence:
     return walk_sequence("talos", TALOS_FEET, steps, 0.8, 1.0)
 
 
-def talos_stairs(rise: float, count: int = 2, tread: float = 0.3) -> ContactSequence:
+def talos_stairs(rise: float, count: int = 2, tread: float = 0.3, swing_duration: float = 0.8,
+                 support_duration: float = 1.0) -> ContactSequence:
     """Up ``count`` stairs of ``rise`` [m] and ``tread`` [m], both feet on each."""
     steps = []
     for k in range(1, count + 1):
         steps += [("right_sole", [k * tread, -0.085, k * rise]), ("left_sole", [k * tread, 0.085, k * rise])]
-    return walk_sequence("talos", TALOS_FEET, steps, 0.8, 1.0)
+    return walk_sequence("talos", TALOS_FEET, steps, swing_duration, support_duration)
 
 
 def solo_crawl(stride: float = 0.06, cycles: int = 2) -> ContactSequence:
@@ -71,3 +71,10 @@ MOTIONS = {
     "solo12": {"crawl_quasi_static": solo_crawl},
 }
 """Per robot, named sequence builders."""
+
+LPG_MOTIONS = {
+    "talos": {"stairs_10cm": lambda: talos_stairs(0.10, swing_duration=1.4, support_duration=0.2)},
+}
+"""Per robot, sequences timed for the LPG (paper Exp. 2: 10 cm steps of 30 cm,
+1.4 s single and 0.2 s double supports; two steps here), for scenarios that
+``config/scenarios`` does not have yet."""

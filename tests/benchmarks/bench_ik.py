@@ -2,9 +2,10 @@
 
     python tests/benchmarks/bench_ik.py [--quick]
 
-For each robot, every motion of ``wb_ik.motions`` (on the quasi-static
-reference of ``wb_ik.reference``) and, when the LPG's OCP is available,
-every scenario of ``config/scenarios`` for that robot on the OCP's plan, is
+For each robot, every motion of ``wb_ik.motions.MOTIONS`` (on the
+quasi-static reference of ``wb_ik.reference``) and every scenario of
+``config/scenarios`` and sequence of ``wb_ik.motions.LPG_MOTIONS`` for that
+robot on the LPG's OCP plan, is
 tracked at 200 Hz (the OCP is solved once per scenario, offline, before). Each step is timed (wall clock and thread CPU time; the
 first 5 steps of a motion, which build the QPs, are left out). Writes
 ``tests/benchmarks/results/ik.json`` (per robot: ``step_median_s``,
@@ -30,7 +31,7 @@ from tqdm import tqdm  # noqa: E402
 from centroidal_lpg.robot import CONFIG_DIR, load_robot  # noqa: E402
 from centroidal_lpg.scenario import load_scenario  # noqa: E402
 from wb_ik import IkSettings, WholeBodyIk  # noqa: E402
-from wb_ik.motions import MOTIONS  # noqa: E402
+from wb_ik.motions import LPG_MOTIONS, MOTIONS  # noqa: E402
 from wb_ik.reference import quasi_static_reference  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -47,18 +48,20 @@ def lpg_plans(robot_name: str) -> tuple[list[tuple[str, object, object]], list[s
 
     robot = load_robot(robot_name)
     settings = OcpSettings.from_yaml()
+    sequences = [(path.stem, load_scenario(path.stem).sequence)
+                 for path in sorted((CONFIG_DIR / "scenarios").glob("*.yaml"))]
+    sequences += [(name, make()) for name, make in LPG_MOTIONS.get(robot_name, {}).items()]
     plans, failed = [], []
-    for path in sorted((CONFIG_DIR / "scenarios").glob("*.yaml")):
-        scenario = load_scenario(path.stem)
-        if scenario.sequence.robot != robot_name:
+    for name, sequence in sequences:
+        if sequence.robot != robot_name:
             continue
         # The OCP's default window: the whole sequence and 0.2 s at rest.
-        intervals = max(4, int(round((scenario.sequence.duration + 0.2) * settings.intervals_per_second)))
-        solution = CentroidalOcp(robot, settings, intervals).solve(scenario.sequence)
+        intervals = max(4, int(round((sequence.duration + 0.2) * settings.intervals_per_second)))
+        solution = CentroidalOcp(robot, settings, intervals).solve(sequence)
         if solution.converged:
-            plans.append((f"{path.stem}_lpg", scenario.sequence, solution.trajectory))
+            plans.append((f"{name}_lpg", sequence, solution.trajectory))
         else:
-            failed.append(f"{path.stem}: {solution.status}")
+            failed.append(f"{name}: {solution.status}")
     return plans, failed
 
 
