@@ -137,6 +137,13 @@ def test_symmetric_contact_set_gives_a_centred_ellipse_at_once():
     cone = cone_of(contacts)
     assert cone.direction_updates == 0
     assert cone.centre_offset < 1e-9
+    # the reused free ellipsoid is the centred Löwner-John ellipsoid (step iv)
+    from centroidal_lpg.cwc.ellipsoid import minimum_volume_ellipsoid
+    rays = wrench_rays(contacts)
+    plane = plane_basis(cone.direction)
+    centred = minimum_volume_ellipsoid((rays / (cone.direction @ rays)).T @ plane, centred=True, eps=1e-10)
+    shape_in_plane = plane.T @ cone.shape @ cone.shape @ plane * cone.outer_inflation ** 2
+    np.testing.assert_allclose(shape_in_plane, centred.shape, rtol=1e-5, atol=1e-6 * np.abs(centred.shape).max())
     exact = ExactCwc(contacts)
     for wrench in cone.boundary(sphere_directions(80, 5, seed=2), cone.symmetric_alpha / cone.outer_inflation):
         assert exact.contains(wrench)

@@ -16,7 +16,8 @@ built as in the paper:
     (iii) the direction from its antipodal points; (ii)-(iii) are repeated,
           with over-relaxation, until the ellipsoid's centre is on the axis
           (the paper does one pass; repeating makes the guarantee below hold),
-    (iv)  the Löwner-John ellipsoid centred on the axis gives Q.
+    (iv)  the Löwner-John ellipsoid centred on the axis gives Q (when the
+          free one is already centred to 1e-6, it is reused).
 
 Because the ellipsoid of (ii) is then centred on the axis, the cone shrunk
 by ``alpha = 1 / (r - 1)`` (1/5 in 6D) lies inside the hull of the rays
@@ -40,10 +41,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..exceptions import SolverError
 from .casadi_form import casadi_margin
 from .direction import antipodal_direction, initial_direction, plane_basis
 from .ellipsoid import DEFAULT_TOLERANCE, Ellipsoid, minimum_volume_ellipsoid
-from ..exceptions import SolverError
 from .rays import ContactSet, make_contact_set, wrench_rays, wrench_span
 
 CHECK_RAYS_PER_CONE = 64
@@ -56,6 +57,12 @@ CENTRE_TOLERANCE = 1e-3
 """Largest accepted distance of the Löwner-John centre to the axis, in units
 of the ellipsoid's own radius (each 1e-3 costs about 0.5 % of the
 guaranteed alpha)."""
+
+CENTRED_OFFSET = 1e-6
+"""Below this centre offset the free Löwner-John ellipsoid, recentred and
+grown to contain the points, is taken as the centred one (step iv) instead
+of solving again: it is then feasible for that problem and optimal up to the
+offset, and it saves a third of the build on symmetric sets."""
 
 MAX_DIRECTION_UPDATES = 50
 """Cap on the (ii)-(iii) passes (TALOS needs 1 to 4, wide random cones up to 18)."""
@@ -252,7 +259,11 @@ def build_quadratic_cwc_from_contacts(contacts: ContactSet, alpha: float = PAPER
         if (candidate @ rays).min() <= 0.0:
             break  # the plane would not cut every ray: keep the last valid one
         direction = candidate
-    centred = minimum_volume_ellipsoid(points, centred=True, eps=eps, weights=weights)
+    if offset <= CENTRED_OFFSET:
+        reach = np.einsum("mi,ij,mj->m", points, free.shape, points).max()
+        centred = Ellipsoid(free.shape / reach, np.zeros_like(free.centre), free.weights, 0, free.converged)
+    else:
+        centred = minimum_volume_ellipsoid(points, centred=True, eps=eps, weights=weights)
     iterations += centred.iterations
     eigenvalues, axes = np.linalg.eigh(centred.shape)
     shape = plane @ (axes * np.sqrt(eigenvalues)) @ axes.T @ plane.T
