@@ -24,6 +24,22 @@ def _learn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures(args: argparse.Namespace) -> int:
+    from .figures import make_figures
+
+    report = make_figures(args.out, joint_samples=args.joint_samples, fig2_samples=args.fig2_samples,
+                          processes=args.processes)
+    for figure in ("fig2", "fig3"):
+        print(f"{figure}: {report[figure]}")
+    print(f"{'figure':<7}{'scenario':<12}{'offset [m]':>11}{'truth in 90%':>13}{'V90 truth':>11}{'V90 approx':>11}")
+    for figure in ("fig5", "fig6"):
+        for m in report[figure]:
+            print(f"{figure:<7}{m['scenario']:<12}{m['mean_offset_m']:>11.3f}{m['truth_share_in_approx_90']:>13.2f}"
+                  f"{m['volume_90_truth_m3']:>11.3f}{m['volume_90_approx_m3']:>11.3f}")
+    print(f"-> {args.out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m proxy_learning", description=__doc__)
@@ -36,6 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     learn.add_argument("--max-components", type=int, default=None, help="largest mixture size tried")
     learn.add_argument("--out", type=Path, default=None, help="output YAML (default: config/proxies/<robot>.yaml)")
     learn.set_defaults(run=_learn)
+    figures = commands.add_parser("figures", help="paper Fig. 2, 3, 5, 6 as PNG (+ figures.json)")
+    figures.add_argument("--out", type=Path, default=Path("tests/benchmarks/results/paper"))
+    figures.add_argument("--joint-samples", type=int, default=1000,
+                         help="ground-truth configurations per contact set (Fig. 5, 6)")
+    figures.add_argument("--fig2-samples", type=int, default=None,
+                         help="right-sole samples of Fig. 2 (default: the proxy's sample count)")
+    figures.add_argument("--processes", type=int, default=None)
+    figures.set_defaults(run=_figures)
     args = parser.parse_args(argv)
     return args.run(args)
 

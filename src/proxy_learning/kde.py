@@ -7,7 +7,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import logsumexp
 
 
 def silverman_bandwidth(points: np.ndarray) -> float:
@@ -47,19 +46,27 @@ class IsotropicKde:
         """Dimension D."""
         return self.points.shape[1]
 
-    def logpdf(self, x: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    def logpdf(self, x: np.ndarray, chunk: int = 256) -> np.ndarray:
         """log p(x), shape (...), for x of shape (..., D); cost O(N) per point."""
         x = np.asarray(x, dtype=float)
-        flat = x.reshape(-1, self.dim)
-        h2 = self.bandwidth ** 2
-        log_norm = -math.log(len(self.points)) - 0.5 * self.dim * math.log(2.0 * math.pi * h2)
-        squared_points = np.sum(self.points ** 2, axis=1)
+        centre = self.points.mean(axis=0)  # centred coordinates: less cancellation in |x - p|²
+        points = self.points - centre
+        flat = x.reshape(-1, self.dim) - centre
+        scale = 1.0 / self.bandwidth ** 2
+        log_norm = -math.log(len(points)) - 0.5 * self.dim * math.log(2.0 * math.pi * self.bandwidth ** 2)
+        half_squared_points = 0.5 * scale * np.sum(points ** 2, axis=1)
         out = np.empty(flat.shape[0])
         for start in range(0, flat.shape[0], chunk):
             block = flat[start:start + chunk]
-            squared = (np.sum(block ** 2, axis=1)[:, None] - 2.0 * block @ self.points.T
-                       + squared_points[None, :])
-            out[start:start + chunk] = logsumexp(-0.5 * np.maximum(squared, 0.0) / h2, axis=1)
+            # -|x - p|² / (2 h²), built in place on the cross product
+            exponent = block @ (scale * points.T)
+            exponent -= half_squared_points[None, :]
+            exponent -= 0.5 * scale * np.sum(block ** 2, axis=1)[:, None]
+            np.minimum(exponent, 0.0, out=exponent)
+            shift = exponent.max(axis=1)
+            exponent -= shift[:, None]
+            np.exp(exponent, out=exponent)
+            out[start:start + chunk] = np.log(exponent.sum(axis=1)) + shift
         return (out + log_norm).reshape(x.shape[:-1])
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:

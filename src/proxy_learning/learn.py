@@ -11,6 +11,7 @@ import zlib
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .divergence import kl_from_log_densities, select_size
@@ -90,7 +91,8 @@ def sweep_sizes(com: np.ndarray, sizes: list[int], kl_samples: int, relative_tol
     start = time.perf_counter()
     kde = IsotropicKde.from_samples(com)
     draws = kde.sample(kl_samples, np.random.default_rng(seeds[0]))
-    log_kde = kde.logpdf(draws)
+    with threadpool_limits(limits=1, user_api="blas"):  # see fit_gmm: threads only contend here
+        log_kde = kde.logpdf(draws)
     em_rng = np.random.default_rng(seeds[1])
     mixtures, kl, stderr = [], [], []
     for size in tqdm(sizes, desc=f"EM {label}", unit="size", disable=not progress, leave=False):
