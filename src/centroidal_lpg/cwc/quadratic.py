@@ -65,7 +65,8 @@ of solving again: it is then feasible for that problem and optimal up to the
 offset, and it saves a third of the build on symmetric sets."""
 
 MAX_DIRECTION_UPDATES = 50
-"""Cap on the (ii)-(iii) passes (TALOS needs 1 to 4, wide random cones up to 18)."""
+"""Cap on the (ii)-(iii) passes (TALOS needs 1 to 4, seeded random sets with wide
+cones up to 23)."""
 
 MAX_CONTRACTION = 0.7
 """Largest contraction rate used for over-relaxation (factor 1 / (1 - rate)
