@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 def test_replan_starts_at_the_measured_state():
     robot = load_robot("talos")
     sequence = retimed_scenario("flat_walk", 1.0, steps=1)
-    replanner = OcpReplanner(robot, sequence, OcpReplanner.build_ocp(robot, horizon=1.5), horizon=1.5)
+    replanner = OcpReplanner(robot, sequence, OcpReplanner.build_ocp(robot, horizon=1.0), horizon=1.0)
     rng = np.random.default_rng(5)
     for time in (0.5, 1.3):  # double support, then single support on the left foot
         stance = np.mean([c.position_world for c in sequence.phase_at(time).contacts], axis=0)
@@ -27,7 +27,7 @@ def test_replan_starts_at_the_measured_state():
         measured = CentroidalState(time, com, velocity, np.zeros(3), momentum, np.zeros(3))
         plan = replanner.replan(time, measured)
         assert plan is not None and plan.is_finite()
-        assert plan.times[0] == pytest.approx(time) and plan.times[-1] == pytest.approx(time + 1.5)
+        assert plan.times[0] == pytest.approx(time) and plan.times[-1] == pytest.approx(time + 1.0)
         np.testing.assert_allclose(plan.com[0], com, atol=1e-6)
         np.testing.assert_allclose(plan.com_velocity[0], velocity, atol=1e-6)
         np.testing.assert_allclose(plan.angular_momentum[0], momentum, atol=1e-5)

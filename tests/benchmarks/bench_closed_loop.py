@@ -10,8 +10,10 @@ the largest one survived (no fall, final CoM within 5 cm of the plan's,
 every touch-down within 5 cm of its placement):
 
 - closed loop: task-space controller on the measured CoM / angular
-  momentum (re-planning from the measured state when a receding-horizon LPG
-  is plugged in, see docs/simulation.md);
+  momentum, tracking the original plan;
+- closed loop with re-planning (lateral outward only; skipped by --quick):
+  the same, with the centroidal OCP re-solved over 2 s from the measured
+  state every 0.1 s of simulated time (the physics waits for each solve);
 - open loop: joint-space replay of the unpushed closed-loop run (its whole
   motion and forces) with no centroidal feedback.
 
@@ -39,6 +41,7 @@ from centroidal_lpg.robot import load_robot  # noqa: E402
 from wb_ik.reference import quasi_static_reference  # noqa: E402
 from wb_ik.sim import Push  # noqa: E402
 from wb_ik.sim.closed_loop import Experiment, retimed_scenario, survived  # noqa: E402
+from wb_ik.sim.replan import ReplannerFactory  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DIRECTIONS = {"sagittal_forward": (1.0, 0.0), "sagittal_backward": (-1.0, 0.0),
@@ -49,11 +52,10 @@ PUSH_DURATION = 0.1
 PUSH_DELAY = 0.3
 
 
-def largest_survived(experiment: Experiment, loop: str, direction: np.ndarray, push_start: float,
+def largest_survived(runner, direction: np.ndarray, push_start: float,
                      upper_impulse: float, iterations: int, bar) -> tuple[float, dict]:
-    """Bisection on the impulse [N s] in [0, upper_impulse]; returns the
-    largest survived and the run records."""
-    runner = experiment.closed_loop if loop == "closed" else experiment.open_loop
+    """Bisection on the impulse [N s] in [0, upper_impulse] of pushes run by
+    ``runner(pushes)``; returns the largest survived and the run records."""
     lower, upper = 0.0, upper_impulse
     records = {}
     _, result = runner((Push(direction * upper / PUSH_DURATION, push_start, PUSH_DURATION),))
@@ -115,11 +117,25 @@ def main() -> None:
         bar.update(1)
         for name, (x, y) in directions.items():
             direction = np.array([x, y, 0.0])
-            closed, _ = largest_survived(experiment, "closed", direction, push_start, upper_impulse, iterations, bar)
-            open_, _ = largest_survived(experiment, "open", direction, push_start, upper_impulse, iterations, bar)
+            closed, _ = largest_survived(experiment.closed_loop, direction, push_start, upper_impulse, iterations, bar)
+            open_, _ = largest_survived(experiment.open_loop, direction, push_start, upper_impulse, iterations, bar)
             rows.append({"direction": name, "direction_world": [x, y, 0.0],
                          "closed_loop_max_impulse_Ns": round(closed, 2), "open_loop_max_impulse_Ns": round(open_, 2),
                          "resolution_Ns": round(upper_impulse / 2**iterations, 2)})
+
+    replan_rows = []
+    if not args.quick:
+        factory = ReplannerFactory(robot, sequence)
+        replanning = Experiment(robot, sequence, experiment.trajectory, experiment.simulator,
+                                replanner_factory=factory)
+        replan_iterations = 3
+        with tqdm(total=replan_iterations + 1, desc="re-planning push runs", unit="run") as bar:
+            best, _ = largest_survived(replanning.closed_loop, np.array([0.0, 1.0, 0.0]), push_start, 60.0,
+                                       replan_iterations, bar)
+        replan_rows.append({"direction": "lateral_outward", "closed_loop_replan_max_impulse_Ns": round(best, 2),
+                            "resolution_Ns": round(60.0 / 2**replan_iterations, 2),
+                            "median_solve_ms": round(1e3 * float(np.median(factory.solve_times)), 1),
+                            "solve_failures": factory.failures})
 
     full = retimed_scenario("flat_walk", 1.0)
     walk = Experiment(robot, full, quasi_static_reference(robot, full), experiment.simulator)
@@ -131,6 +147,9 @@ def main() -> None:
     print(f"{'direction':<20}{'closed loop [N s]':>20}{'open loop [N s]':>18}")
     for row in rows:
         print(f"{row['direction']:<20}{row['closed_loop_max_impulse_Ns']:>20.1f}{row['open_loop_max_impulse_Ns']:>18.1f}")
+    for row in replan_rows:
+        print(f"{row['direction'] + ' + re-planning':<20}{row['closed_loop_replan_max_impulse_Ns']:>20.1f}"
+              f"{'':>18}  (OCP solve median {row['median_solve_ms']:.0f} ms)")
     print(f"\nflat_walk (5 steps, {full.duration:.1f} s) closed loop at {result.physics_rate:.0f} Hz: "
           f"completed={result.completed}, max CoM error {100 * result.max_com_error:.1f} cm, "
           f"max foot slip {1000 * result.max_foot_slip:.1f} mm")
@@ -142,6 +161,7 @@ def main() -> None:
     plot(experiment, lateral["closed_loop_max_impulse_Ns"], push_start, RESULTS / "closed_loop.png")
     payload = {
         "push": rows,
+        "push_replan": replan_rows,
         "realtime_factor": round(result.realtime_factor, 3),
         "realtime_factor_cpu": round(result.realtime_factor_cpu, 3),
         "controller_ms_per_step": round(controller_ms, 3),
@@ -155,7 +175,9 @@ def main() -> None:
                        "plan": "wb_ik.reference.quasi_static_reference",
                        "closed_loop": "task-space QP on the measured CoM / angular momentum, no re-planning",
                        "open_loop": "joint-space replay of the unpushed closed-loop run, no centroidal feedback",
-                       "survived": "no fall, final CoM within 5 cm of the plan, touch-downs within 5 cm"},
+                       "replanning": "OCP over 2 s from the measured (c, dc, L/m) every 0.1 s, warm-started",
+                       "survived": "no fall, touch-downs within 5 cm, 0.5 s after the end the CoM over the "
+                                   "final support at < 5 cm/s"},
         "quick": args.quick,
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                     "cpus": os.cpu_count()},

@@ -20,7 +20,7 @@ from centroidal_lpg.robot import load_robot
 
 from ..reference import quasi_static_reference
 from .closed_loop import Experiment, RunLog, retimed_scenario, survived
-from .replan import OcpReplanner
+from .replan import ReplannerFactory
 from .simulator import Push
 
 
@@ -77,13 +77,16 @@ def main(argv: list[str] | None = None) -> int:
     sequence = retimed_scenario(args.scenario, args.support_duration, args.steps)
     factory = None
     if args.replan:
-        ocp = OcpReplanner.build_ocp(robot)
-        factory = lambda: OcpReplanner(robot, sequence, ocp)  # noqa: E731
+        factory = ReplannerFactory(robot, sequence)
     experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence), replanner_factory=factory)
     pushes = tuple(parse_push(p, args.push_duration) for p in args.push)
     log, result = experiment.closed_loop(pushes) if args.loop == "closed" else experiment.open_loop(pushes)
-    print(f"{args.scenario}: {len(sequence.phases)} phases, {sequence.duration:.2f} s, {args.loop} loop"
-          + (f", {log.replans} re-plans ({log.replan_failures} failed)" if args.replan else ""))
+    replans = ""
+    if args.replan:
+        replans = (f", {log.replans} re-plans ({factory.failures} failed, median solve "
+                   f"{1e3 * np.median(factory.solve_times):.0f} ms)")
+    print(f"{args.scenario}: {len(sequence.phases)} phases, {sequence.duration:.2f} s "
+          f"+ {experiment.duration - sequence.duration:.1f} s settling, {args.loop} loop{replans}")
     print(f"  survived: {survived(result)} (fell: {log.fell}"
           + (f" at {log.fall_time:.2f} s" if log.fell else "") + ")")
     print(f"  CoM error max {100 * result.max_com_error:.1f} cm, final {100 * result.final_com_error:.1f} cm; "

@@ -38,7 +38,7 @@ class Replanner(Protocol):
 
     def replan(self, time: float, measured: CentroidalState) -> CentroidalTrajectory | None:
         """New plan from the measured state at sequence time ``time`` [s], or
-        None to keep the current one."""
+        None to keep the current one (failed solve, or nothing left to plan)."""
 
 
 @dataclass
@@ -48,18 +48,19 @@ class RunLog:
     Attributes:
         times: [s], (N,).
         com: Measured CoM [m], (N, 3).
+        com_velocity: Measured CoM velocity [m/s], (N, 3).
         com_planned: CoM of the reference being tracked [m], (N, 3).
         com_original: CoM of the original plan [m], (N, 3).
         q: Measured configurations, (N, nq).
         v: Measured velocities, (N, nv).
         effector_positions: Per effector, frame position [m], (N, 3).
+        contact_points: Per effector, contact points in its frame [m], (P, 3).
         in_contact: Per effector, measured contact, (N,).
         planned_contact: Per effector, contact in the plan, (N,).
         torque_saturated: A torque hit its limit, (N,).
         fell: The run stopped on a fall.
         fall_time: When [s] (nan if no fall).
-        replans: Number of re-plans.
-        replan_failures: Re-plans that returned nothing.
+        replans: Number of new plans taken from the re-planner.
         wall_time_s: Wall time of the run [s].
         cpu_time_s: CPU time of this process during the run [s].
         controller_time_s: Wall time spent in the controller [s].
@@ -68,18 +69,19 @@ class RunLog:
 
     times: list[float] = field(default_factory=list)
     com: list[np.ndarray] = field(default_factory=list)
+    com_velocity: list[np.ndarray] = field(default_factory=list)
     com_planned: list[np.ndarray] = field(default_factory=list)
     com_original: list[np.ndarray] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     v: list[np.ndarray] = field(default_factory=list)
     effector_positions: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    contact_points: dict[str, np.ndarray] = field(default_factory=dict)
     in_contact: dict[str, list[bool]] = field(default_factory=dict)
     planned_contact: dict[str, list[bool]] = field(default_factory=dict)
     torque_saturated: list[bool] = field(default_factory=list)
     fell: bool = False
     fall_time: float = float("nan")
     replans: int = 0
-    replan_failures: int = 0
     wall_time_s: float = 0.0
     cpu_time_s: float = 0.0
     controller_time_s: float = 0.0
@@ -102,6 +104,10 @@ class RunMetrics:
         completed: Reached the end without falling.
         max_com_error: Largest |c_measured - c_original_plan| [m].
         final_com_error: The same at the end [m].
+        final_com_speed: |dc/dt| at the end [m/s].
+        final_support_margin: Distance of the final CoM's ground projection
+            inside the convex hull of the last phase's contact points [m]
+            (negative: outside).
         max_foot_slip: Largest horizontal drift of a foot while it is in
             contact, measured from where that contact started [m].
         max_placement_error: Largest horizontal distance between a touch-down
@@ -115,6 +121,8 @@ class RunMetrics:
     completed: bool
     max_com_error: float
     final_com_error: float
+    final_com_speed: float
+    final_support_margin: float
     max_foot_slip: float
     max_placement_error: float
     realtime_factor: float
@@ -145,6 +153,7 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
     original = reference.trajectory
     effectors = tuple(simulator.mj.sole_geoms)
     for name in effectors:
+        log.contact_points[name] = simulator.robot.config.effectors[name].points_in_contact_frame
         log.effector_positions[name] = []
         log.in_contact[name] = []
         log.planned_contact[name] = []
@@ -158,10 +167,8 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
             tick = wall_clock.perf_counter()
             plan = replanner.replan(measured.time, measured.centroidal)
             log.planner_time_s += wall_clock.perf_counter() - tick
-            log.replans += 1
-            if plan is None:
-                log.replan_failures += 1
-            else:
+            if plan is not None:
+                log.replans += 1
                 reference.replace_trajectory(plan)
         target = reference.at(measured.time)
         tick = wall_clock.perf_counter()
@@ -170,6 +177,7 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
         positions = simulator.effector_positions()
         log.times.append(measured.time)
         log.com.append(measured.centroidal.com)
+        log.com_velocity.append(measured.centroidal.com_velocity)
         log.com_planned.append(target.centroidal.com)
         log.com_original.append(original.state_at(measured.time).com)
         log.q.append(measured.q)
@@ -221,17 +229,34 @@ def metrics(log: RunLog, sequence: ContactSequence, duration: float, timestep: f
                 placement = max(placement, float(np.linalg.norm(p[anchor, :2] - patch.position_world[:2])))
     sim_time = log.times[-1] - log.times[0] + timestep if log.times else 0.0
     completed = not log.fell and sim_time >= duration - 2 * timestep
-    return RunMetrics(completed, float(error.max()), float(error[-1]), slip, placement,
+    margin = support_margin(com[-1, :2], sequence, robot_points=log.contact_points)
+    return RunMetrics(completed, float(error.max()), float(error[-1]), float(np.linalg.norm(log.com_velocity[-1])),
+                      margin, slip, placement,
                       sim_time / log.wall_time_s if log.wall_time_s > 0 else float("nan"),
                       sim_time / log.cpu_time_s if log.cpu_time_s > 0 else float("nan"), 1.0 / timestep)
 
 
-def survived(result: RunMetrics, final_com_tolerance: float = 0.05, placement_tolerance: float = 0.05) -> bool:
-    """The robot kept walking: no fall, it ends where the plan ends (CoM
-    within ``final_com_tolerance`` [m]) with every touch-down within
-    ``placement_tolerance`` [m] of its planned placement."""
-    return (result.completed and result.final_com_error < final_com_tolerance
-            and result.max_placement_error < placement_tolerance)
+def support_margin(point_xy: np.ndarray, sequence: ContactSequence,
+                   robot_points: dict[str, np.ndarray]) -> float:
+    """Signed distance [m] of a ground point inside the convex hull of the
+    last phase's contact points (positive inside)."""
+    from scipy.spatial import ConvexHull
+
+    last = sequence.phases[-1]
+    corners = np.concatenate([robot_points[c.effector] @ c.rotation_world.T + c.position_world
+                              for c in last.contacts if c.effector in robot_points])[:, :2]
+    hull = ConvexHull(corners)
+    # Facet equations: normal . x + offset <= 0 inside, normals of unit length.
+    return float(-np.max(hull.equations[:, :2] @ point_xy + hull.equations[:, 2]))
+
+
+def survived(result: RunMetrics, placement_tolerance: float = 0.05, rest_speed: float = 0.05) -> bool:
+    """The robot kept walking and reached the goal: no fall, every
+    touch-down within ``placement_tolerance`` [m] of its placement, and at
+    the end the CoM is over the final support, nearly at rest
+    (``rest_speed`` [m/s])."""
+    return (result.completed and result.max_placement_error < placement_tolerance
+            and result.final_support_margin > 0.0 and result.final_com_speed < rest_speed)
 
 
 def retimed_scenario(name: str, support_duration: float, steps: int | None = None) -> ContactSequence:
@@ -263,11 +288,14 @@ class Experiment:
         replanner_factory: Builds a fresh :class:`Replanner` for each
             closed-loop run (None: track the original plan).
         replan_period: LPG tick [s].
+        settle_time: Simulated time after the end of the sequence, holding
+            its last reference, before the run is judged [s].
     """
 
     def __init__(self, robot: RobotModel, sequence: ContactSequence, trajectory: CentroidalTrajectory,
                  simulator: Simulator | None = None,
-                 replanner_factory: Callable[[], Replanner] | None = None, replan_period: float = 0.1) -> None:
+                 replanner_factory: Callable[[], Replanner] | None = None, replan_period: float = 0.1,
+                 settle_time: float = 0.5) -> None:
         self.robot = robot
         self.sequence = sequence
         self.trajectory = trajectory
@@ -275,6 +303,7 @@ class Experiment:
         self.q0 = initial_configuration(robot, sequence)
         self.replanner_factory = replanner_factory
         self.replan_period = replan_period
+        self.duration = sequence.duration + settle_time
         mj = self.simulator.mj
         armature = self.simulator.settings.armature
         self.closed_controller = TrackingController(robot, mj.effort_limit, mj.joint_damping, armature,
@@ -284,7 +313,7 @@ class Experiment:
         self._nominal: RunLog | None = None
 
     def _metrics(self, log: RunLog) -> RunMetrics:
-        return metrics(log, self.sequence, self.sequence.duration, self.simulator.timestep)
+        return metrics(log, self.sequence, self.duration, self.simulator.timestep)
 
     def closed_loop(self, pushes: tuple[Push, ...] = ()) -> tuple[RunLog, RunMetrics]:
         """Run the plan in closed loop."""
@@ -292,7 +321,7 @@ class Experiment:
         replanner = self.replanner_factory() if self.replanner_factory is not None else None
         log = run(self.simulator, self.closed_controller,
                   PlanReference(self.robot, self.sequence, self.trajectory, posture=self.q0),
-                  self.sequence.duration, pushes, replanner, self.replan_period)
+                  self.duration, pushes, replanner, self.replan_period)
         return log, self._metrics(log)
 
     @property
@@ -308,5 +337,5 @@ class Experiment:
         self.simulator.reset(self.q0)
         log = run(self.simulator, self.open_controller,
                   PlanReference(self.robot, self.sequence, self.trajectory, joints=joints),
-                  self.sequence.duration, pushes)
+                  self.duration, pushes)
         return log, self._metrics(log)

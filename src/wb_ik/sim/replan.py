@@ -46,7 +46,10 @@ class OcpReplanner:
 
     def replan(self, time: float, measured: CentroidalState) -> CentroidalTrajectory | None:
         """Plan from the measured state at sequence time ``time`` [s]; None
-        when the solve fails (the caller keeps its current plan)."""
+        when the solve fails or the sequence is over (the caller keeps its
+        current plan, which ends at rest)."""
+        if time >= self.sequence.duration:
+            return None
         x0 = np.concatenate([measured.com, measured.com_velocity, measured.angular_momentum / self.robot.mass])
         solution = self.ocp.solve(self.sequence, x0=x0, t0=time, horizon=self.horizon, warm_start=self.previous)
         self.solve_times.append(solution.solve_time_s)
@@ -55,3 +58,35 @@ class OcpReplanner:
             return None
         self.previous = solution
         return solution.trajectory
+
+
+class ReplannerFactory:
+    """Builds the OCP once and a fresh :class:`OcpReplanner` per run.
+
+    Args:
+        robot: The robot.
+        sequence: Contact sequence of the runs.
+        horizon: Window length [s].
+    """
+
+    def __init__(self, robot: RobotModel, sequence: ContactSequence, horizon: float = 2.0) -> None:
+        self.robot = robot
+        self.sequence = sequence
+        self.horizon = horizon
+        self.ocp = OcpReplanner.build_ocp(robot, horizon)
+        self.replanners: list[OcpReplanner] = []
+
+    def __call__(self) -> OcpReplanner:
+        replanner = OcpReplanner(self.robot, self.sequence, self.ocp, self.horizon)
+        self.replanners.append(replanner)
+        return replanner
+
+    @property
+    def solve_times(self) -> list[float]:
+        """Wall time of every solve of every run [s]."""
+        return [t for r in self.replanners for t in r.solve_times]
+
+    @property
+    def failures(self) -> int:
+        """Failed solves over every run."""
+        return sum(r.failures for r in self.replanners)
