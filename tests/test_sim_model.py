@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from centroidal_lpg.robot import load_robot
-from centroidal_lpg.trajectory import GRAVITY
+from centroidal_lpg.trajectory import GRAVITY, CentroidalState
 from wb_ik.sim import ControllerSettings, Push, SimSettings, Simulator, TrackingController, WholeBodyReference
 from wb_ik.sim.controller import standing_forces
 
@@ -132,3 +132,33 @@ def test_standing_contact_wrenches_carry_the_weight(robot):
     cop_xy = np.array([-moment[1], moment[0]]) / total[2]
     np.testing.assert_allclose(cop_xy, measured.centroidal.com[:2], atol=0.005)
     assert np.linalg.norm(pin.difference(robot.model, measured.q, q0)[6:], np.inf) < 0.02
+
+
+def test_quadruped_stands_on_point_feet():
+    """Nothing is biped-specific: Solo-12 on four spheres holds its CoM and
+    the measured ground forces carry its weight."""
+    from wb_ik.sim.model import POINT_FOOT_RADIUS
+
+    robot = load_robot("solo12")
+    simulator = Simulator(robot)
+    assert set(simulator.mj.sole_geoms) == set(robot.config.effectors)
+    q0 = robot.q_reference.copy()
+    lowest = min(robot.transform_effector_to_world(q0, e)[2, 3] for e in robot.config.effectors)
+    q0[2] -= lowest - POINT_FOOT_RADIUS
+    simulator.reset(q0)
+    contacts = tuple(robot.config.effectors)
+    controller = TrackingController(robot, simulator.mj.effort_limit, simulator.mj.joint_damping,
+                                    simulator.settings.armature, ControllerSettings.task_space())
+    com0 = robot.com(q0)
+    zero = np.zeros(3)
+    reference = WholeBodyReference(0.0, q0, np.zeros(robot.model.nv), np.zeros(robot.model.nv), contacts,
+                                   standing_forces(robot, q0, contacts),
+                                   CentroidalState(0.0, com0, zero, zero, zero, zero))
+    for _ in range(int(0.5 / simulator.timestep)):
+        measured = simulator.measure()
+        simulator.step(controller.compute(measured.q, measured.v, reference).torque)
+    measured = simulator.measure()
+    assert set(measured.contact_wrenches) == set(contacts)
+    total = sum(w.force_world for w in measured.contact_wrenches.values())
+    np.testing.assert_allclose(total, -robot.mass * GRAVITY, atol=0.01 * robot.mass * 9.81)
+    np.testing.assert_allclose(measured.centroidal.com, com0, atol=0.005)

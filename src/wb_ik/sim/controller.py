@@ -5,10 +5,12 @@ Decision variables: generalised acceleration dv (nv) and one 3D force per
 contact point of the effectors in contact. Constraints: the floating-base rows
 of the equations of motion, zero acceleration of every contact frame (with a
 velocity damping term), a linearised friction cone and a minimal normal force
-at every contact point, and the URDF torque limits. Cost: joint-posture
-tracking (PD around the reference acceleration), the planned forces and, in
-closed loop, the centroidal momentum rate that drives the *measured* CoM and
-angular momentum back to the reference.
+at every contact point, and the URDF torque limits. Costs: posture (PD
+around the reference acceleration), swing effectors (PD around their
+targets), the centroidal momentum rate that drives the *measured* CoM and
+angular momentum back to the reference (closed loop; weight 0 in the
+joint-space preset) and the planned forces (a small weight: the planned
+distribution is one of many, the QP re-distributes for the measured state).
 """
 
 from __future__ import annotations
@@ -158,8 +160,8 @@ class TrackingController:
     """Inverse-dynamics QP tracking a whole-body reference.
 
     Args:
-        robot: Robot whose Pinocchio model is copied (armature and damping of
-            the simulated joints are added to the copy).
+        robot: Robot whose Pinocchio model is copied (with the simulated
+            joints' armature added to the copy).
         effort_limit: Torque limits in Pinocchio joint order [N m], shape (nj,).
         joint_damping: Viscous joint damping the plant applies [N m s/rad],
             compensated in the torques.
@@ -234,8 +236,10 @@ class TrackingController:
                 constraint_rows.append(jacobian_local)
                 constraint_rhs.append(-drift_local - s.contact_damping * velocity_local)
             else:
+                # A point may roll: hold its classical (not spatial) acceleration at zero.
+                drift_point = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL).linear
                 constraint_rows.append(jacobian_local[:3])
-                constraint_rhs.append(-drift_local[:3] - s.contact_damping * velocity_local[:3])
+                constraint_rhs.append(-drift_point - s.contact_damping * velocity_local[:3])
             placement = data.oMf[frame_id]
             rotation_contact_to_world = placement.rotation
             jacobian_world = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
