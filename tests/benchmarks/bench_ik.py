@@ -125,7 +125,7 @@ def main() -> int:
     settings = IkSettings.from_yaml()
     output = {"dt_s": DT, "target_step_s": TARGET_STEP_S, "python": platform.python_version(),
               "machine": platform.machine(), "load_average_1min": os.getloadavg()[0], "robots": {}}
-    first_plot = None
+    first_plot, plotted_lpg = None, False
     for robot_name, motions in MOTIONS.items():
         robot = load_robot(robot_name)
         jobs = [(name, make(), None) for name, make in motions.items()]
@@ -154,10 +154,9 @@ def main() -> int:
                          "torque_ratio_max": report.torque_ratio_max, "qp_failures": report.qp_failures,
                          "success": report.success, "message": report.message})
             # Plot the first TALOS motion, or its first LPG plan when there is one.
-            if robot_name == "talos" and (first_plot is None or (name.endswith("_lpg")
-                                                                 and not first_plot[-1].startswith("TALOS lpg"))):
-                label = "lpg " if name.endswith("_lpg") else ""
-                first_plot = (robot, result, trajectory, f"TALOS {label}{name}: IK (solid) vs reference (dashed)")
+            if robot_name == "talos" and (first_plot is None or (name.endswith("_lpg") and not plotted_lpg)):
+                plotted_lpg = name.endswith("_lpg")
+                first_plot = (robot, result, trajectory, f"TALOS {name}: IK (solid) vs reference (dashed)")
         wall, cpu = np.concatenate(walls), np.concatenate(cpus)
         output["robots"][robot_name] = {
             "nv": robot.model.nv, "steps_timed": len(wall),
