@@ -260,3 +260,38 @@ def test_flat_walk_scenario_schedule_runs_a_step():
         step = ik.step(k * DT, trajectory.state_at(k * DT), sequence, DT)
         assert step.ok
     assert "swing:right_sole" in step.residuals and "contact:left_sole" in step.residuals
+
+
+def test_a_plan_sent_again_keeps_its_anchors_and_a_new_target_is_followed():
+    robot = load_robot("talos")
+    sequence = talos_flat_walk()
+    trajectory = quasi_static_reference(robot, sequence)
+    ik = WholeBodyIk(robot)
+    ik.reset(ik.initial_configuration(sequence, trajectory.com[0]))
+    swing_start = sequence.start_times[1]
+    for k in range(int(round((swing_start + 0.2) / DT))):  # into the first swing (right sole)
+        ik.step(k * DT, trajectory.state_at(k * DT), sequence, DT)
+    t = (k + 1) * DT
+    anchors = len(ik._anchors)
+    same = ik.step(t, trajectory.state_at(t), sequence, DT)
+    # The same history, then the plan in a new but equal object: no anchor added, same step.
+    copy = ContactSequence(sequence.robot, tuple(sequence.phases), sequence.plan_id)
+    ik2 = WholeBodyIk(robot)
+    ik2.reset(ik2.initial_configuration(sequence, trajectory.com[0]))
+    for j in range(k + 1):
+        ik2.step(j * DT, trajectory.state_at(j * DT), sequence, DT)
+    again = ik2.step(t, trajectory.state_at(t), copy, DT)
+    assert len(ik2._anchors) == anchors
+    np.testing.assert_allclose(again.q, same.q, atol=1e-12)
+    # The swing's target moved 5 cm forward mid-swing: the sole lands there.
+    moved = []
+    for phase in sequence.phases[2:]:
+        contacts = tuple(dataclasses.replace(p, position_world=p.position_world + [0.05, 0, 0])
+                         if p.effector == "right_sole" else p for p in phase.contacts)
+        moved.append(ContactPhase(phase.duration, contacts))
+    replanned = ContactSequence(sequence.robot, tuple(sequence.phases[:2]) + tuple(moved), sequence.plan_id + 1)
+    touchdown = sequence.start_times[2]
+    for j in range(k + 2, int(round((touchdown + 0.1) / DT))):
+        ik2.step(j * DT, trajectory.state_at(j * DT), replanned, DT)
+    np.testing.assert_allclose(effector_placements(robot, ik2.q)["right_sole"].translation,
+                               replanned.phases[2].contact("right_sole").position_world, atol=2e-3)

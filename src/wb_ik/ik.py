@@ -31,7 +31,7 @@ from .feasibility import UNBOUNDED, FeasibilityReport, JointLimits, feasibility_
 from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, placement_error,
                          heading_yaw, level_error, update_kinematics)
 from .settings import IkSettings
-from .swing import ContactInterval, ContactSchedule, SwingTrajectory, swing_trajectory
+from .swing import ContactInterval, ContactSchedule, SwingInterval, SwingTrajectory, swing_trajectory
 
 ROOT_FRAME = "root_joint"
 """Frame of the free-flyer joint (the base)."""
@@ -96,6 +96,15 @@ class _Effector:
     footprint: np.ndarray  # contact points in the effector frame [m], shape (P, 3)
 
 
+def _interval_key(interval: ContactInterval | SwingInterval) -> tuple:
+    """Hashable identity of an interval: effector, times and placements."""
+    patches = (interval.patch,) if isinstance(interval, ContactInterval) else (interval.start, interval.end)
+    placements = tuple(None if p is None else (tuple(np.round(p.position_world, 9)),
+                                              tuple(np.round(np.asarray(p.rotation_world), 9).ravel()))
+                       for p in patches)
+    return (interval.effector, round(interval.t_start, 9), round(interval.t_end, 9), placements)
+
+
 class WholeBodyIk:
     """Acceleration-level whole-body IK tracking a centroidal plan.
 
@@ -132,14 +141,16 @@ class WholeBodyIk:
         n_in = len(self.limits.v_index)
         self._limit_rows = np.zeros((n_in, nv))
         self._limit_rows[np.arange(n_in), self.limits.v_index] = 1.0
-        self._identity = np.eye(nv)
         self._diagonal = np.arange(nv) * (nv + 1)  # flat indices of the Hessian's diagonal
         self._qps: dict[int, proxqp.dense.QP] = {}
         self.q = self.q_posture.copy()
         self.v = np.zeros(nv)
         self._schedule: ContactSchedule | None = None
-        self._anchors: dict[tuple[str, float], pin.SE3] = {}
-        self._swings: dict[tuple[str, float], SwingTrajectory] = {}
+        self._keys: dict[int, tuple] = {}  # id of an interval of the schedule -> _interval_key
+        # Touch-down placements and swings by interval content, so that a plan sent again (a new
+        # but equal sequence object) keeps them and a changed plan does not reuse stale ones.
+        self._anchors: dict[tuple, pin.SE3] = {}
+        self._swings: dict[tuple, SwingTrajectory] = {}
 
     # ------------------------------------------------------------------ state
     def reset(self, q0: np.ndarray, v0: np.ndarray | None = None) -> None:
@@ -161,6 +172,8 @@ class WholeBodyIk:
         """Contact schedule of ``sequence`` (cached while it is the same object)."""
         if self._schedule is None or self._schedule.sequence is not sequence:
             self._schedule = ContactSchedule(sequence)
+            self._keys = {id(item): _interval_key(item) for items in self._schedule.intervals.values()
+                          for item in items}
         return self._schedule
 
     # --------------------------------------------------------------- one step
@@ -224,8 +237,8 @@ class WholeBodyIk:
             placement = data.oMf[effector.frame_id]
             terms = frame_task(model, data, effector.frame_id)
             dim = effector.dim
+            key = self._keys[id(interval)]
             if isinstance(interval, ContactInterval):
-                key = (effector.name, interval.t_start)
                 anchor = self._anchors.get(key)
                 if anchor is None:  # touch-down: hold the effector where it landed
                     anchor = self._anchors[key] = placement.copy()
@@ -238,7 +251,6 @@ class WholeBodyIk:
                 n_eq += dim
                 target_rotations.append(interval.patch.rotation_world)
                 continue
-            key = (effector.name, interval.t_start)
             swing = self._swings.get(key)
             if swing is None:
                 swing = self._swings[key] = swing_trajectory(interval, placement.homogeneous,
