@@ -337,12 +337,12 @@ class WholeBodyIk:
         return qp.results.x.copy(), qp.results.info.status
 
     # ------------------------------------------------------- initial posture
-    def initial_configuration(self, sequence: ContactSequence,
-                              com_world: np.ndarray | None = None) -> np.ndarray:
-        """Reference posture with the first phase's contacts in place.
+    def initial_configuration(self, sequence: ContactSequence, com_world: np.ndarray | None = None,
+                              time_s: float = 0.0) -> np.ndarray:
+        """Reference posture with the contacts of the phase at ``time_s`` in place.
 
         A Levenberg-Marquardt IK (one small QP per iteration, joint limits as
-        bounds): the first phase's contacts are equality constraints, the CoM
+        bounds): the phase's contacts are equality constraints, the CoM
         is pulled to ``com_world``, the base kept level facing the contacts'
         mean heading, and the joints near
         the reference posture.
@@ -350,8 +350,9 @@ class WholeBodyIk:
         Args:
             sequence: The contact sequence.
             com_world: CoM to reach [m], shape (3,); default above the
-                centroid of the first contacts, at the reference posture's
+                centroid of the contacts, at the reference posture's
                 height above its own contact effectors.
+            time_s: Time in the sequence [s]; its phase gives the contacts.
 
         Returns:
             Configuration, shape (nq,).
@@ -361,7 +362,7 @@ class WholeBodyIk:
         """
         settings = self.settings.initial_configuration
         model, data = self.model, self.data
-        phase = sequence.phases[0]
+        phase = sequence.phase_at(time_s)
         effectors = {e.name: e for e in self._effectors}
         contacts = [(effectors[patch.effector], patch) for patch in phase.contacts]
         yaw = heading_yaw([np.asarray(patch.rotation_world) for _, patch in contacts])
@@ -429,7 +430,7 @@ class WholeBodyIk:
             q = pin.integrate(model, q, step)
         if contact_error >= settings.contact_tolerance:
             raise IkError("unreachable_contact",
-                          f"first-phase contacts missed by {contact_error:.2e} m or rad within the "
+                          f"contacts missed by {contact_error:.2e} m or rad within the "
                           f"joint limits", contact_error)
         if com_error >= settings.com_tolerance:
             raise IkError("unreachable_com", f"CoM target {com_target.round(4).tolist()} missed by "
@@ -466,7 +467,8 @@ class WholeBodyIk:
         """Track a whole centroidal trajectory from its first knot to its last.
 
         Starts at rest from :meth:`initial_configuration` with the
-        trajectory's initial CoM, then calls :meth:`step` every ``dt``.
+        contacts and the CoM of the trajectory's first knot, then calls
+        :meth:`step` every ``dt``.
 
         Args:
             sequence: Contact sequence the trajectory was planned for.
@@ -479,7 +481,7 @@ class WholeBodyIk:
         """
         if dt <= 0:
             raise IkError("bad_input", f"dt must be > 0, got {dt}")
-        q0 = self.initial_configuration(sequence, trajectory.com[0])
+        q0 = self.initial_configuration(sequence, trajectory.com[0], float(trajectory.times[0]))
         self.reset(q0)
         count = int(np.floor(trajectory.duration / dt + 1e-9)) + 1
         times = trajectory.times[0] + dt * np.arange(count)
