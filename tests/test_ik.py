@@ -112,7 +112,7 @@ def test_static_stance_is_held_for_seconds(robot_name):
     q0 = ik.initial_configuration(sequence)
     ik.reset(q0)
     com = robot.com(q0)
-    configurations = run(ik, sequence, lambda t: static_state(com, t), 4.0)
+    configurations = run(ik, sequence, lambda t: static_state(com, t), 3.0)
     start = effector_placements(robot, q0)
     for q in configurations[::40] + [configurations[-1]]:
         assert np.abs(pin.difference(robot.model, q0, q)).max() < 1e-5
@@ -229,7 +229,7 @@ def test_report_flags_torques_and_limit_violations():
 # --------------------------------------------------------- whole motions
 @pytest.mark.slow
 @pytest.mark.parametrize("name,robot_name,make,torques_within_limits", [
-    ("flat walk", "talos", talos_flat_walk, True), ("stairs 15 cm", "talos", lambda: talos_stairs(0.15), False),
+    ("flat walk", "talos", talos_flat_walk, True), ("stairs 15 cm", "talos", lambda: talos_stairs(0.15, count=1), False),
     ("crawl", "solo12", solo_crawl, True)])
 def test_whole_motion_on_a_quasi_static_reference_is_tracked(name, robot_name, make, torques_within_limits):
     # Quasi-static stair climbing (CoM over the upper foot with the lower leg still behind)

@@ -51,6 +51,20 @@ def talos_stairs(rise: float, count: int = 2, tread: float = 0.3, swing_duration
     return walk_sequence("talos", TALOS_FEET, steps, swing_duration, support_duration)
 
 
+def talos_long_stride(stride: float = 0.7, steps: int = 4, swing_duration: float = 1.0,
+                      support_duration: float = 0.3) -> ContactSequence:
+    """Long steps (paper Exp. 1): each foot moves ``stride`` [m] (the feet are
+    ``stride / 2`` apart in double support); the last step closes the feet."""
+    names = ("right_sole", "left_sole")
+    position = {name: 0.0 for name in names}
+    footholds = []
+    for k in range(steps):
+        name = names[k % 2]
+        position[name] = (k + 1) * stride / 2 if k < steps - 1 else position[names[(k + 1) % 2]]
+        footholds.append((name, [position[name], TALOS_FEET[name][1], 0.0]))
+    return walk_sequence("talos", TALOS_FEET, footholds, swing_duration, support_duration)
+
+
 def solo_crawl(stride: float = 0.06, cycles: int = 2) -> ContactSequence:
     """One foot at a time (hind-left, front-left, hind-right, front-right), ``stride`` [m] each."""
     robot = load_robot("solo12")
@@ -73,8 +87,11 @@ MOTIONS = {
 """Per robot, named sequence builders."""
 
 LPG_MOTIONS = {
-    "talos": {"stairs_10cm": lambda: talos_stairs(0.10, swing_duration=1.4, support_duration=0.2)},
+    "talos": {"stairs_10cm": lambda: talos_stairs(0.10, swing_duration=1.4, support_duration=0.2),
+              "long_stride_0.7m": talos_long_stride},
 }
-"""Per robot, sequences timed for the LPG (paper Exp. 2: 10 cm steps of 30 cm,
-1.4 s single and 0.2 s double supports; two steps here), for scenarios that
-``config/scenarios`` does not have yet."""
+"""Per robot, sequences timed for the LPG, for scenarios that
+``config/scenarios`` does not have yet: the paper's Exp. 2 (10 cm steps of
+30 cm, 1.4 s single and 0.2 s double supports; two steps here) and long
+steps as in Exp. 1 (a 0.7 m stride: the OCP did not converge on the paper's
+0.9 m with these timings)."""
