@@ -22,7 +22,7 @@ import numpy as np
 
 from centroidal_lpg.robot import load_robot
 
-from .sampling import ContactRule, _collision_checker, joint_ranges, normal_angle
+from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle
 
 
 @dataclass(frozen=True)
@@ -121,7 +121,7 @@ def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, Cont
     import pinocchio as pin
 
     robot = load_robot(robot_name)
-    checker = _collision_checker(robot_name)
+    checker = collision_checker(robot_name)
     data = robot.model.createData()
     rng = np.random.default_rng(seed)
     lower, upper = joint_ranges(robot.model, clip)

@@ -88,7 +88,7 @@ class KinematicProxy:
         data["effectors"] = {name: {"frame": self.frames[name], **effector_metadata.get(name, {}),
                                     "mixture": gmm.to_dict()}
                              for name, gmm in self.effectors.items()}
-        path.write_text(yaml.safe_dump(data, sort_keys=False, width=120))
+        path.write_text(yaml.safe_dump(data, sort_keys=False, width=120, default_flow_style=None))
         return path
 
     def _check(self, name: str, mode: str) -> None:

@@ -189,7 +189,8 @@ class SampleSet:
 
 
 @functools.lru_cache(maxsize=None)
-def _collision_checker(robot_name: str) -> CollisionChecker:
+def collision_checker(robot_name: str) -> CollisionChecker:
+    """Cached :class:`CollisionChecker` of a robot (one per process)."""
     return CollisionChecker(load_robot(robot_name))
 
 
@@ -199,7 +200,7 @@ def _sample_chunk(robot_name: str, rule: ContactRule, clip: float, n_accept: int
     import pinocchio as pin
 
     robot = load_robot(robot_name)
-    checker = _collision_checker(robot_name)
+    checker = collision_checker(robot_name)
     data = robot.model.createData()
     rng = np.random.default_rng(seed)
     lower, upper = joint_ranges(robot.model, clip)
