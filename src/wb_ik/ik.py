@@ -441,8 +441,7 @@ class WholeBodyIk:
         """Reference posture turned by ``yaw`` [rad] and moved so that its
         contact effectors' centroid matches the patches'."""
         q = self.q_posture.copy()
-        robot_points = np.array([self.robot.transform_effector_to_world(q, e.name)[:3, 3]
-                                 for e, _ in contacts])
+        robot_points = self._positions(q, [e for e, _ in contacts])
         patch_points = np.array([patch.position_world for _, patch in contacts])
         rotation = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
         base = pin.XYZQUATToSE3(q[:7])
@@ -452,12 +451,18 @@ class WholeBodyIk:
         q[:7] = pin.SE3ToXYZQUAT(new_base)
         return q
 
+    def _positions(self, q: np.ndarray, effectors: list[_Effector]) -> np.ndarray:
+        """Effector frame origins [m], shape (E, 3), with this IK's own Data (the
+        robot's is shared by every user of the cached RobotModel)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([self.data.oMf[e.frame_id].translation for e in effectors])
+
     def _default_com(self, contacts: list[tuple[_Effector, ContactPatch]]) -> np.ndarray:
         """Above the centroid of the contacts, at the reference posture's
         CoM height above the same effectors."""
         q = self.q_posture
-        reference_height = self.robot.com(q)[2] - np.mean(
-            [self.robot.transform_effector_to_world(q, e.name)[2, 3] for e, _ in contacts])
+        reference_height = pin.centerOfMass(self.model, self.data, q)[2] \
+            - self._positions(q, [e for e, _ in contacts])[:, 2].mean()
         centroid = np.mean([patch.position_world for _, patch in contacts], axis=0)
         return centroid + np.array([0.0, 0.0, reference_height])
 
