@@ -13,11 +13,11 @@ from centroidal_lpg.contacts import ContactPatch, ContactPhase, ContactSequence
 from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.scenario import load_scenario
-from centroidal_lpg.trajectory import CentroidalState
+from centroidal_lpg.trajectory import GRAVITY, CentroidalState
 from wb_ik import IkError, IkSettings, WholeBodyIk
-from wb_ik.feasibility import JointLimits, feasibility_report
+from wb_ik.feasibility import JointLimits, feasibility_report, generalized_forces
 from wb_ik.motions import solo_crawl, talos_flat_walk, talos_stairs
-from wb_ik.reference import quasi_static_reference
+from wb_ik.reference import contact_point_forces, quasi_static_reference
 from wb_ik.settings import LimitSettings, RobotLimitOverride
 
 DT = 0.005
@@ -295,3 +295,30 @@ def test_a_plan_sent_again_keeps_its_anchors_and_a_new_target_is_followed():
         ik2.step(j * DT, trajectory.state_at(j * DT), replanned, DT)
     np.testing.assert_allclose(effector_placements(robot, ik2.q)["right_sole"].translation,
                                replanned.phases[2].contact("right_sole").position_world, atol=2e-3)
+
+
+@pytest.mark.parametrize("robot_name", ["talos", "solo12"])
+def test_consistent_contact_forces_leave_no_wrench_on_the_free_flyer(robot_name):
+    # Forces balancing gravity about the CoM (the quasi-static reference's) at rest: the
+    # free flyer needs nothing, and the joint torques are gravity's minus the forces'.
+    robot = load_robot(robot_name)
+    sequence = feet_sequence(robot_name)
+    q0 = WholeBodyIk(robot).initial_configuration(sequence)
+    forces = contact_point_forces(robot, sequence.phases[0], robot.com(q0), robot.mass * -GRAVITY)
+    data = robot.model.createData()
+    zero = np.zeros(robot.model.nv)
+    tau = generalized_forces(robot, data, q0, zero, zero, forces)
+    np.testing.assert_allclose(tau[:6], 0.0, atol=1e-6 * robot.mass * 9.81)
+    gravity = pin.computeGeneralizedGravity(robot.model, data, q0)
+    pin.framesForwardKinematics(robot.model, data, q0)
+    expected = gravity.copy()
+    for name, point_forces in forces.items():
+        placement = data.oMf[robot.frame_ids[name]]
+        jacobian = pin.computeFrameJacobian(robot.model, data, q0, robot.frame_ids[name],
+                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        for local, force in zip(robot.config.effectors[name].points_in_contact_frame, point_forces):
+            # Linear Jacobian of the point: J_lin - [r]x J_ang, r from the frame origin.
+            r = placement.rotation @ local
+            skew = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+            expected -= (jacobian[:3] - skew @ jacobian[3:]).T @ force
+    np.testing.assert_allclose(tau[6:], expected[6:], atol=1e-8)

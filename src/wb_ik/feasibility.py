@@ -161,6 +161,42 @@ class FeasibilityReport:
     qp_failures: int
 
 
+def generalized_forces(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                       contact_forces: dict[str, np.ndarray], kinematics_done: bool = False) -> np.ndarray:
+    """Generalised forces the actuators must supply: ``RNEA(q, v, a) - sum J_i^T f_i``.
+
+    Args:
+        robot: The robot.
+        data: Pinocchio Data to work in.
+        q: Configuration, shape (nq,).
+        v: Velocity, shape (nv,).
+        a: Acceleration, shape (nv,).
+        contact_forces: Per effector, forces on the robot at its contact points
+            (``points_in_contact_frame`` at the effector's current placement),
+            world frame [N], shape (P, 3).
+        kinematics_done: ``computeJointJacobians`` and ``updateFramePlacements``
+            were already run for ``q`` on ``data``.
+
+    Returns:
+        tau [N, N m], shape (nv,): rows 0-5 are the wrench the free flyer would
+        need (zero when the forces are consistent with the motion), the rest
+        the joint torques.
+    """
+    model = robot.model
+    if not kinematics_done:
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+    external = np.zeros(model.nv)
+    for name, forces in contact_forces.items():
+        frame = robot.frame_ids[name]
+        placement = data.oMf[frame]
+        offsets = robot.config.effectors[name].points_in_contact_frame @ placement.rotation.T
+        # The point forces as one wrench at the frame origin, in the world axes.
+        wrench = np.concatenate([forces.sum(axis=0), np.cross(offsets, forces).sum(axis=0)])
+        external += pin.getFrameJacobian(model, data, frame, LOCAL_WORLD_ALIGNED).T @ wrench
+    return pin.rnea(model, data, q, v, a) - external
+
+
 def feasibility_report(robot: RobotModel, limits: JointLimits, thresholds: FeasibilityThresholds,
                        schedule: ContactSchedule, trajectory: CentroidalTrajectory, times: np.ndarray,
                        q: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -199,7 +235,7 @@ def feasibility_report(robot: RobotModel, limits: JointLimits, thresholds: Feasi
         com[k] = pin.centerOfMass(model, data, q[k], False)
         state = trajectory.state_at(t)
         com_error[k] = np.linalg.norm(com[k] - state.com)
-        tau_external = np.zeros(model.nv)
+        in_contact = {}
         for name, config in effectors.items():
             interval = schedule.active(name, t)
             if not isinstance(interval, ContactInterval):
@@ -213,14 +249,9 @@ def feasibility_report(robot: RobotModel, limits: JointLimits, thresholds: Feasi
                     @ np.asarray(interval.patch.rotation_world).T
                 touchdown = max(touchdown, float(np.linalg.norm(points - planned, axis=1).max()))
             drift = max(drift, float(np.linalg.norm(points - first_points[key], axis=1).max()))
-            forces = state.contact_forces.get(name)
-            if forces is None:
-                continue
-            wrench = np.concatenate([forces.sum(axis=0),
-                                     np.cross(points - placement.translation, forces).sum(axis=0)])
-            jacobian = pin.getFrameJacobian(model, data, robot.frame_ids[name], LOCAL_WORLD_ALIGNED)
-            tau_external += jacobian.T @ wrench
-        tau = pin.rnea(model, data, q[k], v[k], a[k]) - tau_external
+            if name in state.contact_forces:
+                in_contact[name] = state.contact_forces[name]
+        tau = generalized_forces(robot, data, q[k], v[k], a[k], in_contact, kinematics_done=True)
         ratios = np.abs(tau[limits.v_index]) / effort
         worst_joint[k] = int(np.argmax(ratios))
         torque_ratio[k] = ratios[worst_joint[k]]
