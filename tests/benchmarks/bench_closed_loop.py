@@ -2,10 +2,10 @@
 
     python tests/benchmarks/bench_closed_loop.py [--quick]
 
-TALOS walks the first two steps of flat_walk (double supports of 1 s: the
-centroidal plan is wb_ik's quasi-static stand-in). A push of 0.1 s hits the
-base during the first single support (0.3 s after lift-off), in four
-directions. For each direction and each loop, bisection on the impulse finds
+TALOS walks the first two steps of flat_walk at the scenario's timing
+(0.8 s swings, 0.25 s double supports) on the centroidal OCP's plan. A push
+of 0.1 s hits the base during the first single support (0.3 s after
+lift-off), in four directions. For each direction and each loop, bisection on the impulse finds
 the largest one survived (no fall, final CoM within 5 cm of the plan's,
 every touch-down within 5 cm of its placement):
 
@@ -17,8 +17,8 @@ every touch-down within 5 cm of its placement):
 - open loop: joint-space replay of the unpushed closed-loop run (its whole
   motion and forces) with no centroidal feedback.
 
-Then the real-time factor of the closed loop on the whole flat_walk
-(5 steps), wall and CPU. Writes tests/benchmarks/results/closed_loop.json
+Then the whole flat_walk (5 steps, OCP plan) in closed loop: tracking
+errors and the real-time factor, wall and CPU. Writes tests/benchmarks/results/closed_loop.json
 and closed_loop.png (CoM of the largest lateral push survived in closed loop
 against the same push in open loop).
 """
@@ -38,10 +38,10 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from centroidal_lpg.robot import load_robot  # noqa: E402
-from wb_ik.reference import quasi_static_reference  # noqa: E402
+from centroidal_lpg.scenario import load_scenario  # noqa: E402
 from wb_ik.sim import Push  # noqa: E402
 from wb_ik.sim.closed_loop import Experiment, retimed_scenario, survived  # noqa: E402
-from wb_ik.sim.replan import ReplannerFactory  # noqa: E402
+from wb_ik.sim.replan import ReplannerFactory, offline_plan  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DIRECTIONS = {"sagittal_forward": (1.0, 0.0), "sagittal_backward": (-1.0, 0.0),
@@ -108,8 +108,10 @@ def main() -> None:
     upper_impulse = 80.0
 
     robot = load_robot("talos")
-    sequence = retimed_scenario("flat_walk", 1.0, steps=2)
-    experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence))
+    # The scenario's own timing (0.25 s double supports), first two steps.
+    sequence = retimed_scenario("flat_walk", 0.25, steps=2)
+    print("solving the centroidal OCP of the push runs and of the whole walk ...", flush=True)
+    experiment = Experiment(robot, sequence, offline_plan(robot, sequence))
     push_start = float(sequence.start_times[1]) + PUSH_DELAY
     rows = []
     with tqdm(total=len(directions) * 2 * (iterations + 1) + 1, desc="push runs", unit="run") as bar:
@@ -137,12 +139,12 @@ def main() -> None:
                             "median_solve_ms": round(1e3 * float(np.median(factory.solve_times)), 1),
                             "solve_failures": factory.failures})
 
-    full = retimed_scenario("flat_walk", 1.0)
-    walk = Experiment(robot, full, quasi_static_reference(robot, full), experiment.simulator)
+    full = load_scenario("flat_walk").sequence
+    walk = Experiment(robot, full, offline_plan(robot, full), experiment.simulator)
     log, result = walk.closed_loop()
     controller_ms = 1e3 * log.controller_time_s / len(log.times)
 
-    print(f"\nPush recovery, TALOS, first single support of flat_walk (1 s double supports), "
+    print(f"\nPush recovery, TALOS, first single support of flat_walk (OCP plan), "
           f"push {PUSH_DURATION} s at lift-off + {PUSH_DELAY} s")
     print(f"{'direction':<20}{'closed loop [N s]':>20}{'open loop [N s]':>18}")
     for row in rows:
@@ -150,7 +152,7 @@ def main() -> None:
     for row in replan_rows:
         print(f"{row['direction'] + ' + re-planning':<20}{row['closed_loop_replan_max_impulse_Ns']:>20.1f}"
               f"{'':>18}  (OCP solve median {row['median_solve_ms']:.0f} ms)")
-    print(f"\nflat_walk (5 steps, {full.duration:.1f} s) closed loop at {result.physics_rate:.0f} Hz: "
+    print(f"\nflat_walk (5 steps, {full.duration:.1f} s, OCP plan) closed loop at {result.physics_rate:.0f} Hz: "
           f"completed={result.completed}, max CoM error {100 * result.max_com_error:.1f} cm, "
           f"max foot slip {1000 * result.max_foot_slip:.1f} mm")
     print(f"real-time factor {result.realtime_factor:.2f} (wall), {result.realtime_factor_cpu:.2f} (CPU); "
@@ -166,13 +168,14 @@ def main() -> None:
         "realtime_factor_cpu": round(result.realtime_factor_cpu, 3),
         "controller_ms_per_step": round(controller_ms, 3),
         "physics_rate_hz": result.physics_rate,
-        "walk": {"scenario": "flat_walk", "support_duration_s": 1.0, "duration_s": round(full.duration, 3),
+        "walk": {"scenario": "flat_walk", "plan": "centroidal OCP, whole sequence",
+                 "duration_s": round(full.duration, 3),
                  "completed": result.completed, "max_com_error_m": round(result.max_com_error, 4),
                  "max_foot_slip_m": round(result.max_foot_slip, 4),
                  "max_placement_error_m": round(result.max_placement_error, 4)},
-        "push_setup": {"scenario": "flat_walk, first 2 steps, 1 s double supports", "duration_s": PUSH_DURATION,
+        "push_setup": {"scenario": "flat_walk, first 2 steps, its own timing", "duration_s": PUSH_DURATION,
                        "start_after_lift_off_s": PUSH_DELAY, "applied_at": "base link CoM",
-                       "plan": "wb_ik.reference.quasi_static_reference",
+                       "plan": "centroidal OCP (centroidal_lpg.ocp), whole sequence, offline",
                        "closed_loop": "task-space QP on the measured CoM / angular momentum, no re-planning",
                        "open_loop": "joint-space replay of the unpushed closed-loop run, no centroidal feedback",
                        "replanning": "OCP over 2 s from the measured (c, dc, L/m) every 0.1 s, warm-started",

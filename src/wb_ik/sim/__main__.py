@@ -1,12 +1,15 @@
 """Run a scenario in MuJoCo, without ROS.
 
-    python -m wb_ik.sim [--scenario flat_walk] [--support-duration 1.0] [--steps N]
-                        [--loop closed|open] [--replan] [--push FX,FY,FZ@T] [--plot out.png]
+    python -m wb_ik.sim [--scenario flat_walk] [--plan ocp|quasi_static]
+                        [--support-duration S] [--steps N] [--loop closed|open]
+                        [--replan] [--push FX,FY,FZ@T] [--plot out.png]
 
-The centroidal plan is wb_ik's quasi-static reference (slow double supports,
-hence ``--support-duration``); ``--replan`` adds the centroidal OCP in
-receding horizon from the measured state every 0.1 s (slow: one solve per
-tick). Prints the run's metrics; ``--plot`` saves the CoM and feet.
+The centroidal plan is the OCP's over the whole sequence (default; about
+half a minute to build and solve), or wb_ik's quasi-static reference, which
+needs slow double supports (``--support-duration``, default 1 s for it).
+``--replan`` adds the centroidal OCP in receding horizon from the measured
+state every 0.1 s (slow: one solve per tick). Prints the run's metrics;
+``--plot`` saves the CoM and feet. Exit code 0 when the robot survived.
 """
 
 from __future__ import annotations
@@ -17,10 +20,11 @@ import sys
 import numpy as np
 
 from centroidal_lpg.robot import load_robot
+from centroidal_lpg.scenario import load_scenario
 
 from ..reference import quasi_static_reference
 from .closed_loop import Experiment, RunLog, retimed_scenario, survived
-from .replan import ReplannerFactory
+from .replan import ReplannerFactory, offline_plan
 from .simulator import Push
 
 
@@ -64,7 +68,9 @@ def save_plot(log: RunLog, path: str, title: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="flat_walk")
-    parser.add_argument("--support-duration", type=float, default=1.0, help="double supports [s]")
+    parser.add_argument("--plan", choices=("ocp", "quasi_static"), default="ocp")
+    parser.add_argument("--support-duration", type=float, default=None,
+                        help="double supports [s] (default: the scenario's; 1 s with --plan quasi_static)")
     parser.add_argument("--steps", type=int, default=None, help="only the first N steps")
     parser.add_argument("--loop", choices=("closed", "open"), default="closed")
     parser.add_argument("--replan", action="store_true", help="closed loop re-plans with the OCP")
@@ -73,12 +79,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plot", default="", help="PNG of the CoM and feet")
     args = parser.parse_args(argv)
 
-    robot = load_robot("talos")
-    sequence = retimed_scenario(args.scenario, args.support_duration, args.steps)
+    support = args.support_duration
+    if support is None and args.plan == "quasi_static":
+        support = 1.0
+    if support is None:
+        sequence = load_scenario(args.scenario).sequence
+        if args.steps is not None:
+            raise SystemExit("--steps needs --support-duration (a retimed footstep scenario)")
+    else:
+        sequence = retimed_scenario(args.scenario, support, args.steps)
+    robot = load_robot(sequence.robot)
+    if args.plan == "ocp":
+        print(f"solving the centroidal OCP over {sequence.duration:.2f} s ...", flush=True)
+        trajectory = offline_plan(robot, sequence)
+    else:
+        trajectory = quasi_static_reference(robot, sequence)
     factory = None
     if args.replan:
         factory = ReplannerFactory(robot, sequence)
-    experiment = Experiment(robot, sequence, quasi_static_reference(robot, sequence), replanner_factory=factory)
+    experiment = Experiment(robot, sequence, trajectory, replanner_factory=factory)
     pushes = tuple(parse_push(p, args.push_duration) for p in args.push)
     log, result = experiment.closed_loop(pushes) if args.loop == "closed" else experiment.open_loop(pushes)
     replans = ""
@@ -95,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  physics {result.physics_rate:.0f} Hz, real-time factor {result.realtime_factor:.2f} wall, "
           f"{result.realtime_factor_cpu:.2f} CPU")
     if args.plot:
-        save_plot(log, args.plot, f"TALOS {args.scenario}, {args.loop} loop")
+        save_plot(log, args.plot, f"{robot.config.name} {args.scenario} ({args.plan} plan), {args.loop} loop")
         print(f"  plot: {args.plot}")
     return 0 if survived(result) else 1
 

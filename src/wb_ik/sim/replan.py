@@ -1,15 +1,33 @@
-"""Re-planning from the measured state with the centroidal OCP in receding
-horizon (paper Sec. V-C): what the LPG does in closed loop, here called
-in-process from the simulation loop."""
+"""Centroidal plans from the OCP for the simulation: the whole sequence
+offline, and re-planning from the measured state in receding horizon (paper
+Sec. V-C), what the LPG does in closed loop, here called in-process from the
+simulation loop."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from centroidal_lpg.contacts import ContactSequence
+from centroidal_lpg.exceptions import SolverError
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, OcpSolution
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
+
+
+def offline_plan(robot: RobotModel, sequence: ContactSequence,
+                 settings: OcpSettings | None = None) -> CentroidalTrajectory:
+    """The OCP solved over the whole sequence (+ 0.2 s at rest), from rest.
+
+    Raises:
+        SolverError: The solve did not converge.
+    """
+    settings = settings or OcpSettings.from_yaml()
+    intervals = max(4, int(round((sequence.duration + 0.2) * settings.intervals_per_second)))
+    solution = CentroidalOcp(robot, settings, intervals).solve(sequence)
+    if not solution.converged:
+        raise SolverError(solution.status, solution.iterations,
+                          f"{settings.solver}: centroidal OCP of plan {sequence.plan_id} did not converge")
+    return solution.trajectory
 
 
 class OcpReplanner:
