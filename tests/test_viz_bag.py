@@ -11,7 +11,6 @@ import pytest
 import yaml
 
 from centroidal_lpg.robot import load_robot
-from centroidal_lpg.scenario import load_scenario
 from centroidal_lpg.viz.bag import read_scene_bag
 from centroidal_lpg.viz.kinematics import LinkKinematics, q_from_joint_state
 from centroidal_lpg.viz.markers import MarkerAction, MarkerType
@@ -24,16 +23,13 @@ FOXGLOVE_TOPICS = ("/robot_description", "/tf", "/tf_static", "/markers/contacts
 
 @pytest.fixture(scope="module")
 def talos_bag(tmp_path_factory):
-    robot = load_robot("talos")
-    scenario = load_scenario("flat_walk")
-    path, times, q = write_test_bag(tmp_path_factory.mktemp("viz") / "run", robot, scenario.sequence, 1.5)
-    return path, times, q
+    return write_test_bag(tmp_path_factory.mktemp("viz") / "run", "flat_walk", 1.5)
 
 
 def test_bag_holds_foxglove_topics_and_every_message_decodes(talos_bag):
     from rosbags.highlevel import AnyReader
 
-    path, times, _ = talos_bag
+    path, times, _, _ = talos_bag
     with AnyReader([path]) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         for topic in FOXGLOVE_TOPICS:
@@ -52,7 +48,7 @@ def test_bag_holds_foxglove_topics_and_every_message_decodes(talos_bag):
 def test_latched_topics_and_type_hashes_in_metadata(talos_bag):
     from rosbags.typesys import Stores, get_typestore
 
-    path, _, _ = talos_bag
+    path, _, _, _ = talos_bag
     metadata = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     topics = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in metadata["topics_with_message_count"]}
     jazzy = get_typestore(Stores.ROS2_JAZZY)
@@ -73,7 +69,7 @@ def test_built_tf2_msgs_has_the_upstream_type_hash():
 
 
 def test_tf_matches_pinocchio_forward_kinematics_of_recorded_joint_states(talos_bag):
-    path, _, q_written = talos_bag
+    path, _, q_written, _ = talos_bag
     robot = load_robot("talos")
     scene = read_scene_bag(path)
     assert len(scene.joint_states) == len(scene.base_poses) == len(scene.tf)
@@ -92,7 +88,7 @@ def test_tf_matches_pinocchio_forward_kinematics_of_recorded_joint_states(talos_
 
 
 def test_marker_content_read_back(talos_bag):
-    path, _, q = talos_bag
+    path, _, q, reference = talos_bag
     robot = load_robot("talos")
     scene = read_scene_bag(path)
     (_, robot_markers), = scene.markers["markers/robot"]
@@ -103,19 +99,23 @@ def test_marker_content_read_back(talos_bag):
     time0, com0 = scene.markers["markers/com"][0]
     realised = next(m for m in com0 if m.ns == "realised" and m.type == MarkerType.SPHERE)
     np.testing.assert_allclose(realised.position, robot.com(q[0]), atol=1e-12)
-    # Double support at t = 0: 8 contact points carrying m g together.
-    _, forces = scene.markers["markers/forces"][0]
-    arrows = [m for m in forces if m.type == MarkerType.ARROW and m.action == MarkerAction.ADD]
-    assert len(arrows) == 8
-    total = sum((m.points[1] - m.points[0]) * 1000.0 for m in arrows)
-    np.testing.assert_allclose(total, [0.0, 0.0, robot.mass * 9.81], rtol=1e-9)
+    # Arrows at 1000 N/m: their sum is the reference's total contact force
+    # at that instant (double support at t = 0: 8 contact points).
+    start = scene.times[0]
+    for k, (time, forces) in enumerate(scene.markers["markers/forces"]):
+        arrows = [m for m in forces if m.type == MarkerType.ARROW and m.action == MarkerAction.ADD]
+        if k == 0:
+            assert len(arrows) == 8
+        total = sum((m.points[1] - m.points[0]) * 1000.0 for m in arrows)
+        expected = sum(f.sum(axis=0) for f in reference.state_at(time - start).contact_forces.values())
+        np.testing.assert_allclose(total, expected, atol=1e-6 * robot.mass * 9.81)
 
 
 def test_mcap_library_reads_the_bag(talos_bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    path, times, _ = talos_bag
+    path, times, _, _ = talos_bag
     (mcap_file,) = path.glob("*.mcap")
     with mcap_file.open("rb") as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])

@@ -13,8 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from centroidal_lpg.robot import load_robot
-from centroidal_lpg.scenario import load_scenario
 from centroidal_lpg.viz.browser import HeadlessPage, chromium_path
 from viz_fixtures import write_test_bag
 
@@ -72,9 +70,7 @@ def _render_with_viewer(bag: Path, tmp_path: Path) -> tuple[np.ndarray, dict]:
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (make browser-deps installs it as root)")
 def test_viewer_page_connects_and_draws_the_robot(tmp_path):
-    robot = load_robot("talos")
-    scenario = load_scenario("flat_walk")
-    bag, _, _ = write_test_bag(tmp_path / "run", robot, scenario.sequence, 1.0)
+    bag, _, _, _ = write_test_bag(tmp_path / "run", "flat_walk", 1.0)
     image, status = _render_with_viewer(bag, tmp_path)
     assert status["clients"] >= 1 and status["camera_updates"] >= 1
     assert status["mesh_source"] == "markers/robot" and status["meshes"] >= 40

@@ -14,11 +14,9 @@ rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("tf2_msgs.msg", reason="ros2_ws not built (make setup builds tf2_msgs)")
 pytest.importorskip("lpg_msgs.msg", reason="ros2_ws not built (make setup builds lpg_msgs)")
 
-from centroidal_lpg.robot import load_robot  # noqa: E402
-from centroidal_lpg.scenario import load_scenario  # noqa: E402
 from centroidal_lpg.viz.bag import compose_tf  # noqa: E402
 from centroidal_lpg.viz.kinematics import LinkKinematics, transform_from_pose  # noqa: E402
-from viz_fixtures import reference_for, swinging_motion  # noqa: E402
+from viz_fixtures import scenario_motion  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -35,6 +33,7 @@ def test_viz_node_publishes_a_consistent_scene():
     from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
     from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     from tf2_msgs.msg import TFMessage
@@ -48,13 +47,12 @@ def test_viz_node_publishes_a_consistent_scene():
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=120 + os.getpid() % 90)
-    robot = load_robot("talos")
-    sequence = load_scenario("flat_walk").sequence
+    robot, scenario, times, q, reference = scenario_motion("flat_walk", 0.3)
+    sequence = scenario.sequence
     start_s = 5.0
-    times, q = swinging_motion(robot, 0.5, rate=20.0)
-    reference = reference_for(robot, sequence, times, q)
     try:
-        viz = VizNode(context=context)
+        # marker_period 0: one marker array per joint state.
+        viz = VizNode(context=context, parameter_overrides=[Parameter("marker_period", value=0.0)])
         probe = rclpy.create_node("probe", context=context)
         received: dict[str, list] = {}
 
@@ -97,7 +95,6 @@ def test_viz_node_publishes_a_consistent_scene():
             for msg, pub in ((pose, base_pub), (joints, joint_pub))[::1 if k % 2 else -1]:
                 pub.publish(msg)
             _spin_until(executor, lambda: len(received.get("/tf", [])) > k)
-        # 20 Hz samples, 0.05 s marker period: one marker array per sample.
         _spin_until(executor, lambda: all(len(received.get(t, [])) >= len(times) for t in
                                           ("markers/contacts", "markers/com", "markers/forces")))
         executor.spin_once(timeout_sec=0.2)
@@ -121,8 +118,10 @@ def test_viz_node_publishes_a_consistent_scene():
     forces = received["markers/forces"][0].markers
     arrows = [m for m in forces if m.ns == "forces"]
     assert len(arrows) == 8 and len([m for m in forces if m.ns == "friction_cones"]) == 8
-    total = sum(np.array([m.points[1].z - m.points[0].z for m in arrows])) * 1000.0
-    assert total == pytest.approx(robot.mass * 9.81, rel=1e-6)
+    total = sum(np.array([[m.points[1].x - m.points[0].x, m.points[1].y - m.points[0].y,
+                           m.points[1].z - m.points[0].z] for m in arrows])) * 1000.0
+    expected = sum(f.sum(axis=0) for f in reference.state_at(times[0]).contact_forces.values())
+    np.testing.assert_allclose(total, expected, atol=1e-6 * robot.mass * 9.81)
 
 
 def _transform(transform_stamped) -> np.ndarray:
