@@ -163,11 +163,12 @@ class CentroidalOcp:
 
     @property
     def node_parameter_size(self) -> int:
-        """Per node: forces: point positions - r (3P), per effector normal and
-        mu; wrench: two CWC slots (D, M) and null-space rows."""
+        """Per node: forces: point positions - r (3P), per effector normal,
+        mu and activity; wrench: two CWC slots (D, M) and null-space rows;
+        last, the rest flag (1 from the end of the sequence on)."""
         if self.settings.control == "forces":
-            return 3 * self.point_count + 4 * len(self.slots)
-        return 2 * (6 + 36) + 36
+            return 3 * self.point_count + 5 * len(self.slots) + 1
+        return 2 * (6 + 36) + 36 + 1
 
     @property
     def null_row_count(self) -> int:
@@ -182,12 +183,12 @@ class CentroidalOcp:
         """Path constraints at one node."""
         if self.settings.control == "forces":
             return 6 + self.point_count
-        return 2 + self.null_row_count
+        return 4 + self.null_row_count
 
     def _node_equality_mask(self) -> list[bool]:
         if self.settings.control == "forces":
             return [True] * 6 + [False] * self.point_count
-        return [False, False] + [True] * self.null_row_count
+        return [False] * 4 + [True] * self.null_row_count
 
     # ------------------------------------------------------------------ build
     def _log_proxy(self, com: ca.SX, p_int: ca.SX) -> ca.SX:
@@ -234,16 +235,16 @@ class CentroidalOcp:
             acceleration = acceleration0 + jerk * t
             momentum_gain += weight * h * momentum_rate
             quad += weight * h * ca.vertcat(ca.sumsqr(acceleration), ca.sumsqr(momentum_rate),
-                                            -self._log_proxy(com, p_int))
+                                            self.proxy_cost(com, p_int))
         x_next = ca.vertcat(com_at(h), velocity0 + acceleration0 * h + jerk * h**2 / 2,
                             momentum0 + momentum_gain, wrench1)
         rate = ca.sumsqr(wrench1 - wrench0) / ca.fmax(h, 1e-6)  # integral of ||d omega/dt||^2
         effort = h * ca.sumsqr(U[:nf])  # rectangle rule; it only selects one force distribution
         terms = ca.vertcat(s.weight_com_acceleration * quad[0], s.weight_angular_momentum_rate * quad[1],
                            s.weight_proxy * quad[2], s.weight_force_regularization * effort,
-                           s.weight_control_rate * rate)
+                           s.weight_control_rate * rate, 0)
         self.cost_names = ("com_acceleration", "angular_momentum_rate", "kinematic_proxy",
-                           "force_regularization", "control_rate")
+                           "force_regularization", "control_rate", "terminal_rest")
         self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
         p_node = ca.SX.sym("p_node", self.node_parameter_size)
         forces = ca.SX.sym("f", nf)
@@ -271,16 +272,19 @@ class CentroidalOcp:
                 equality += [True] * nx
             constraints.append(self.node_constraints(X_k, U_k[:nf], P_node[:, k]))
             equality += node_mask
+            total_terms[5] += self._rest_penalty(X_k, P_node[:, k])
             variables += [X_k, U_k]
             X_k = X_k1
         U_N = ca.SX.sym("U_N", nf)
         variables += [X_k, U_N]
         constraints.append(self.node_constraints(X_k, U_N, P_node[:, N]))
         equality += node_mask
+        total_terms[5] += self._rest_penalty(X_k, P_node[:, N])
         total_terms[3] += s.weight_force_regularization * P_int[0, N - 1] * ca.sumsqr(U_N)
         g = ca.vertcat(*constraints)
         w = ca.vertcat(*variables)
         p = ca.vertcat(x_init, ca.vec(P_int), ca.vec(P_node))
+
         self.variable_size, self.constraint_size, self.parameter_size = w.numel(), g.numel(), p.numel()
         self.terms_function = ca.Function("terms", [w, p], [total_terms])
         self._equality = equality
@@ -288,10 +292,29 @@ class CentroidalOcp:
         nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
         self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options())
 
+    def _rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
+        """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
+        on (dc, L/m, ddc) at the flagged nodes (equal bounds would leave an
+        interior-point solver no interior)."""
+        acceleration = G0 * X[9:12] + ca.DM([0.0, 0.0, -G0])
+        return self.settings.weight_rest * p_node[-1] * (ca.sumsqr(X[3:9]) + ca.sumsqr(acceleration))
+
+    def proxy_cost(self, com: ca.SX, p_int: ca.SX) -> ca.SX:
+        """Integrand of the proxy term, -log p(c | the interval's contacts)."""
+        return -self._log_proxy(com, p_int)
+
     def _path_expression(self, wrench: ca.SX, forces: ca.SX, p_node: ca.SX) -> ca.SX:
-        """Node constraints: forces: omega - A f = 0 and smooth Lorentz cones
-        mu f.n - sqrt(||f_t||^2 + eps^2) >= 0; wrench: the smooth quadratic
-        CWC alpha d.w - sqrt(||M w||^2 + eps^2) >= 0 of each adjacent phase."""
+        """Node constraints.
+
+        forces: omega - A f = 0 and the smooth Lorentz cones
+        mu f.n - sqrt(||f_t||^2 + eps^2) >= 0 (strictly inside the cone);
+        wrench: the quadratic CWC of each adjacent phase as d.w >= 0 and
+        (alpha d.w)^2 - ||M w||^2 >= 0, exactly ||M w|| <= alpha d.w. Both
+        forms were chosen by measurement: the squared CWC converged on every
+        receding-horizon window of the flat walk in 10-21 iterations where
+        the smooth one failed on some; for point forces the smooth form was
+        the robust one.
+        """
         eps = self.settings.cone_smoothing
         rows = []
         if self.settings.control == "forces":
@@ -299,12 +322,14 @@ class CentroidalOcp:
             cones = []
             point = 0
             for index, slot in enumerate(self.slots):
-                base = 3 * self.point_count + 4 * index
-                normal, mu = p_node[base:base + 3], p_node[base + 3]
+                base = 3 * self.point_count + 5 * index
+                normal, mu, active = p_node[base:base + 3], p_node[base + 3], p_node[base + 4]
                 for j in range(len(slot.points_local)):
                     force = forces[slot.force_offset + 3 * j:slot.force_offset + 3 * j + 3]
                     lever = p_node[3 * point:3 * point + 3]
-                    wrench_of_forces += ca.vertcat(force, ca.cross(lever, force))
+                    # an inactive contact's force is free, regularised to 0, and
+                    # does not act: no equal bounds, which interior points dislike
+                    wrench_of_forces += active * ca.vertcat(force, ca.cross(lever, force))
                     normal_force = ca.dot(normal, force)
                     tangential = force - normal_force * normal
                     cones.append(mu * normal_force - ca.sqrt(ca.sumsqr(tangential) + eps**2))
@@ -313,7 +338,8 @@ class CentroidalOcp:
         for slot in range(2):
             base = 42 * slot
             direction, shape = p_node[base:base + 6], ca.reshape(p_node[base + 6:base + 42], 6, 6)
-            rows.append(ca.dot(direction, wrench) - ca.sqrt(ca.sumsqr(ca.mtimes(shape, wrench)) + eps**2))
+            axial = ca.dot(direction, wrench)
+            rows += [axial, axial**2 - ca.sumsqr(ca.mtimes(shape, wrench))]
         if self.null_row_count:
             rows.append(ca.mtimes(ca.reshape(p_node[84:120], 6, 6), wrench))
         return ca.vertcat(*rows)
@@ -343,14 +369,14 @@ class CentroidalOcp:
         common = {"expand": True, "print_time": False}
         if s.solver == "ipopt":
             return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
-                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": 1e-1,
+                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": s.barrier_init,
                                         "sb": "yes"}}
         return {**common, "structure_detection": "manual", "N": self.intervals,
                 "nx": [self.stage_state_size] * (self.intervals + 1),
                 "nu": [self.control_size] * self.intervals + [self.force_size],
                 "ng": self.stage_path_sizes, "equality": self._equality, "debug": False,
                 "fatrop": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
-                           "mu_init": 1e-1}}
+                           "mu_init": self.settings.barrier_init}}
 
     # ------------------------------------------------------------------ parameters
     def _phase_cone(self, phase: ContactPhase):
@@ -417,38 +443,34 @@ class CentroidalOcp:
             neighbours = [phases[i] for i in (k - 1, k) if 0 <= i < N]
             rows = self.path_rows[k]
             if self.settings.control == "forces":
-                self._force_node(k, neighbours, reference, rows, P_node, lbx, ubx, lbg, ubg)
+                self._force_node(k, neighbours, reference, rows, P_node, lbg, ubg)
             else:
                 self._wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
-        for k in range(grid.at_rest_from, N + 1):
-            rest = self.x_index[k][3:9]
-            lbx[rest], ubx[rest] = 0.0, 0.0
+        P_node[-1, grid.at_rest_from:] = 1.0
         p = np.concatenate([x0, P_int.reshape(-1, order="F"), P_node.reshape(-1, order="F")])
         return p, lbx, ubx, lbg, ubg
 
     def _force_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
-                    P_node: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
-                    lbg: np.ndarray, ubg: np.ndarray) -> None:
-        """A point force may be non-zero at a node only if its contact is
-        active on both sides of it; its cone is enforced there."""
+                    P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """A point force acts at a node only if its contact is active on both
+        sides of it; its cone is enforced there."""
         point = 0
         for index, slot in enumerate(self.slots):
             patches = [ph.contact(slot.name) for ph in neighbours]
             n_points = len(slot.points_local)
             cone_rows = rows[6 + point:6 + point + n_points]
-            force_index = self.force_index[k][slot.force_offset:slot.force_offset + 3 * n_points]
-            base = 3 * self.point_count + 4 * index
+            base = 3 * self.point_count + 5 * index
             if all(patch is not None for patch in patches):
                 patch = patches[0]
                 points = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
                 P_node[3 * point:3 * (point + n_points), k] = (points - reference).reshape(-1)
                 P_node[base:base + 3, k] = patch.normal_world
                 P_node[base + 3, k] = patch.friction_coefficient
+                P_node[base + 4, k] = 1.0
                 ubg[cone_rows] = INF
             else:
                 P_node[base + 2, k] = 1.0
                 lbg[cone_rows], ubg[cone_rows] = -INF, INF
-                lbx[force_index], ubx[force_index] = 0.0, 0.0
             point += n_points
 
     def _wrench_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
@@ -459,7 +481,7 @@ class CentroidalOcp:
             phase = neighbours[min(slot_index, len(neighbours) - 1)]
             cone = self._phase_cone(phase)
             P_node[42 * slot_index:42 * slot_index + 42, k] = self._cone_node_parameters(cone, reference)
-            ubg[rows[slot_index]] = INF
+            ubg[rows[2 * slot_index:2 * slot_index + 2]] = INF
             null_space.append(self._null_rows(cone))
         nulls = np.vstack(null_space)
         if len(nulls) and not self.null_row_count:
@@ -471,7 +493,7 @@ class CentroidalOcp:
             null_matrix = np.zeros((6, 6))
             null_matrix[:len(basis)] = basis
             P_node[84:120, k] = null_matrix.reshape(-1, order="F")
-            free = rows[2 + len(basis):]
+            free = rows[4 + len(basis):]
             lbg[free], ubg[free] = -INF, INF
 
     def _cone_node_parameters(self, cone, node_reference: np.ndarray) -> np.ndarray:
@@ -603,6 +625,11 @@ class CentroidalOcp:
             nodal = primal[self.force_index]
             forces = {slot.name: nodal[:, slot.force_offset:slot.force_offset + 3 * len(slot.points_local)]
                       .reshape(len(grid.times), -1, 3) * weight for slot in self.slots}
+            for k in range(len(grid.times)):
+                acting = self.node_contact_points(sequence, grid, k)
+                for slot in self.slots:
+                    if slot.name not in acting:
+                        forces[slot.name][k] = 0.0
         else:
             forces = self.distribute_wrenches(sequence, grid, wrench, reference)
         return CentroidalTrajectory(grid.times.copy(), x[:, :3].copy(), x[:, 3:6].copy(), accelerations,

@@ -29,6 +29,8 @@ class OcpSettings:
             it selects one force distribution among the equivalent ones).
         weight_control_rate: Weight of ||du/dt||^2 in weight units (keeps
             forces and wrenches smooth).
+        weight_rest: Weight of the at-rest penalty ||dc||^2 + ||L/m||^2 +
+            ||ddc||^2 on every node from the end of the sequence on (eq. 20e).
         proxy_mode: ``product`` (eq. 12, sum of log-densities) or ``min``.
         cwc_alpha: Inner scaling of the quadratic CWC (paper used 0.3).
         cone_smoothing: epsilon of the smooth cones, in weight units: a force
@@ -41,6 +43,9 @@ class OcpSettings:
             tests/benchmarks/bench_ocp.py.
         max_iterations: Iteration cap of one solve.
         tolerance: Optimality / constraint tolerance.
+        barrier_init: Initial barrier parameter of the interior-point solver
+            (1e-3 halved the iterations of cold and warm-started solves
+            against 1e-1 on the flat walk).
     """
 
     control: str = "forces"
@@ -49,6 +54,7 @@ class OcpSettings:
     weight_proxy: float = 1.0
     weight_force_regularization: float = 1e-2
     weight_control_rate: float = 1e-3
+    weight_rest: float = 1e4
     proxy_mode: str = "product"
     cwc_alpha: float = 0.3
     cone_smoothing: float = 1e-2
@@ -58,6 +64,7 @@ class OcpSettings:
     solver: str = "fatrop"
     max_iterations: int = 200
     tolerance: float = 1e-6
+    barrier_init: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.control not in CONTROLS:
