@@ -145,7 +145,7 @@ class CentroidalOcp:
         self.stage_state_size = STATE_SIZE + 6
         self.control_size = self.force_size + 6
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
-        self._cone_cache: dict[int, object] = {}
+        self._cone_cache: dict[object, tuple] = {}
         build_start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - build_start
@@ -168,6 +168,8 @@ class CentroidalOcp:
         last, the rest flag (1 from the end of the sequence on)."""
         if self.settings.control == "forces":
             return 3 * self.point_count + 5 * len(self.slots) + 1
+        if self.settings.wrench_cone == "linear":
+            return 2 * 6 * self.settings.linear_cone_rows + 1
         return 2 * (6 + 36) + 36 + 1
 
     @property
@@ -183,11 +185,15 @@ class CentroidalOcp:
         """Path constraints at one node."""
         if self.settings.control == "forces":
             return 6 + self.point_count
+        if self.settings.wrench_cone == "linear":
+            return 2 * self.settings.linear_cone_rows
         return 4 + self.null_row_count
 
     def _node_equality_mask(self) -> list[bool]:
         if self.settings.control == "forces":
             return [True] * 6 + [False] * self.point_count
+        if self.settings.wrench_cone == "linear":
+            return [False] * (2 * self.settings.linear_cone_rows)
         return [False] * 4 + [True] * self.null_row_count
 
     # ------------------------------------------------------------------ build
@@ -335,6 +341,12 @@ class CentroidalOcp:
                     cones.append(mu * normal_force - ca.sqrt(ca.sumsqr(tangential) + eps**2))
                     point += 1
             return ca.vertcat(wrench - wrench_of_forces, *cones)
+        if self.settings.wrench_cone == "linear":
+            rows_per_slot = self.settings.linear_cone_rows
+            for slot in range(2):
+                facets = ca.reshape(p_node[6 * rows_per_slot * slot:6 * rows_per_slot * (slot + 1)], rows_per_slot, 6)
+                rows.append(ca.mtimes(facets, wrench))
+            return ca.vertcat(*rows)
         for slot in range(2):
             base = 42 * slot
             direction, shape = p_node[base:base + 6], ca.reshape(p_node[base + 6:base + 42], 6, 6)
@@ -444,6 +456,8 @@ class CentroidalOcp:
             rows = self.path_rows[k]
             if self.settings.control == "forces":
                 self._force_node(k, neighbours, reference, rows, P_node, lbg, ubg)
+            elif self.settings.wrench_cone == "linear":
+                self._linear_wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
             else:
                 self._wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
         P_node[-1, grid.at_rest_from:] = 1.0
@@ -496,6 +510,38 @@ class CentroidalOcp:
             free = rows[4 + len(basis):]
             lbg[free], ubg[free] = -INF, INF
 
+    def _linear_wrench_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray,
+                            rows: np.ndarray, P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """LWC (paper Table II): H w <= 0 for the double-description facets of
+        every phase the node borders; unused rows are free."""
+        rows_per_slot = self.settings.linear_cone_rows
+        for slot_index in range(2):
+            phase = neighbours[min(slot_index, len(neighbours) - 1)]
+            cone = self._phase_linear_cone(phase)
+            facets = cone.inequalities @ _wrench_transfer(reference - cone.reference_point)
+            if len(facets) > rows_per_slot:
+                raise PlanError("lwc_too_large", f"the linear CWC has {len(facets)} facets, more than the "
+                                f"{rows_per_slot} rows the OCP was built with (linear_cone_rows)")
+            block = np.zeros((rows_per_slot, 6))
+            block[:len(facets)] = facets
+            start = 6 * rows_per_slot * slot_index
+            P_node[start:start + 6 * rows_per_slot, k] = block.reshape(-1, order="F")
+            slot_rows = rows[rows_per_slot * slot_index:rows_per_slot * (slot_index + 1)]
+            lbg[slot_rows] = -INF
+            ubg[slot_rows[len(facets):]] = INF
+
+    def _phase_linear_cone(self, phase: ContactPhase):
+        """Linear CWC of a phase by double description (cached)."""
+        key = ("linear", id(phase))
+        cached = self._cone_cache.get(key)
+        if cached is None or cached[0] is not phase:
+            from ..cwc import linear_cwc
+
+            points, normals, mus = self._phase_points(phase)
+            cached = (phase, linear_cwc(points, normals, mus, reference_point=self.reference_point(phase)))
+            self._cone_cache[key] = cached
+        return cached[1]
+
     def _cone_node_parameters(self, cone, node_reference: np.ndarray) -> np.ndarray:
         """(D, M) of ``alpha D.w - ||M w|| >= 0`` for the wrench about ``node_reference``.
 
@@ -503,9 +549,7 @@ class CentroidalOcp:
         about r_n has torque tau_c = tau_n + (r_n - r_c) x f, a linear map T.
         """
         B6, d6, Q6 = cone.padded()
-        shift = node_reference - cone.reference_point
-        transfer = np.eye(6)
-        transfer[3:6, 0:3] = _skew(shift)
+        transfer = _wrench_transfer(node_reference - cone.reference_point)
         direction = cone.alpha * (transfer.T @ B6 @ d6)
         shape = Q6 @ B6.T @ transfer
         return np.concatenate([direction, shape.reshape(-1, order="F")])
@@ -675,6 +719,13 @@ class CentroidalOcp:
     def _patch(self, sequence: ContactSequence, grid: ShootingGrid, k: int, effector: str):
         phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
         return phase.contact(effector) or sequence.phases[grid.phase_of_interval[k - 1]].contact(effector)
+
+
+def _wrench_transfer(shift: np.ndarray) -> np.ndarray:
+    """T with w_c = T w_n for torques about r_c = r_n - shift: tau_c = tau_n + shift x f."""
+    transfer = np.eye(6)
+    transfer[3:6, 0:3] = _skew(shift)
+    return transfer
 
 
 def _skew(v: np.ndarray) -> np.ndarray:

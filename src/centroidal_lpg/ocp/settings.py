@@ -31,6 +31,10 @@ class OcpSettings:
             forces and wrenches smooth).
         weight_rest: Weight of the at-rest penalty ||dc||^2 + ||L/m||^2 +
             ||ddc||^2 on every node from the end of the sequence on (eq. 20e).
+        wrench_cone: Cone of the wrench control: ``quadratic`` (the paper's
+            CWC approximation, Sec. IV) or ``linear`` (LWC: double-description
+            facets, for the paper's Table II comparison).
+        linear_cone_rows: Facet rows reserved per phase for ``linear``.
         proxy_mode: ``product`` (eq. 12, sum of log-densities) or ``min``.
         cwc_alpha: Inner scaling of the quadratic CWC (paper used 0.3).
         cone_smoothing: epsilon of the smooth cones, in weight units: a force
@@ -55,6 +59,8 @@ class OcpSettings:
     weight_force_regularization: float = 1e-2
     weight_control_rate: float = 1e-3
     weight_rest: float = 1e4
+    wrench_cone: str = "quadratic"
+    linear_cone_rows: int = 160
     proxy_mode: str = "product"
     cwc_alpha: float = 0.3
     cone_smoothing: float = 1e-2
@@ -71,6 +77,8 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "control", f"'{self.control}' is not one of {CONTROLS}")
         if self.solver not in SOLVERS:
             raise ConfigError("OcpSettings", "solver", f"'{self.solver}' is not one of {SOLVERS}")
+        if self.wrench_cone not in ("quadratic", "linear"):
+            raise ConfigError("OcpSettings", "wrench_cone", f"'{self.wrench_cone}' is not quadratic/linear")
         if self.proxy_mode not in ("product", "min"):
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
         if not 0.0 < self.cwc_alpha <= 1.0:
