@@ -31,8 +31,12 @@ from .viz.meshes import parse_visuals, visual_mesh
 SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4")
 FRAME_RATE = 30.0
 """Replay updates per second of wall time [Hz]."""
-CAMERA_OFFSET = np.array([1.2, -2.0, 0.35])
-"""Camera position relative to the robot's base [m]: front left, slightly above."""
+CAMERA_OFFSET = np.array([2.2, -3.0, 0.3])
+"""Camera position relative to the look-at point [m]: front right of the robot, slightly above."""
+CAMERA_TARGET_OFFSET = np.array([0.0, 0.0, -0.25])
+"""Look-at point relative to the robot's base [m]: a little below the pelvis."""
+CAMERA_FOV = np.deg2rad(40.0)
+"""Vertical field of view [rad] (narrower than viser's default: the robot fills more of the view)."""
 
 
 def _wxyz(quaternion_xyzw: np.ndarray) -> np.ndarray:
@@ -127,8 +131,9 @@ class Replay:
             temporary.write_text(json.dumps(self.status, indent=1))
             temporary.replace(self.status_file)
 
-    def build_robot(self) -> None:
-        """Add one frame per TF link and the meshes under them."""
+    def build_robot(self, opacity: float | None = None) -> None:
+        """Add one frame per TF link and the meshes under them (``opacity``
+        in [0, 1] overrides the meshes' own, e.g. to see the CoM inside)."""
         meshes, source = robot_meshes(self.scene)
         links = sorted({link for poses in self.world_poses[:1] for link in poses if link != "world"})
         for link in links:
@@ -138,7 +143,8 @@ class Replay:
             if mesh.link not in self._link_handles:
                 continue
             self.server.scene.add_mesh_simple(f"/robot/{mesh.link}/mesh_{k}", mesh.vertices, mesh.faces,
-                                              color=_rgb(mesh.color), opacity=_opacity(mesh.color))
+                                              color=_rgb(mesh.color),
+                                              opacity=_opacity(mesh.color) if opacity is None else opacity)
             drawn += 1
         print(f"view: loaded {drawn} meshes for {len(links)} links from {source}", flush=True)
         self.write_status(links=len(links), meshes=drawn, mesh_source=source)
@@ -210,7 +216,7 @@ def _quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
     return quaternion_from_rotation(rotation)
 
 
-def open_replay(bag: Path, server, status_file: Path | None = None) -> Replay:
+def open_replay(bag: Path, server, status_file: Path | None = None, robot_opacity: float | None = None) -> Replay:
     """Load a bag into a viser server: ground grid, robot, markers at the
     first frame, camera on the robot.
 
@@ -227,8 +233,9 @@ def open_replay(bag: Path, server, status_file: Path | None = None) -> Replay:
     replay.write_status(bag=str(bag), url=f"http://127.0.0.1:{server.get_port()}", frames=len(times),
                         duration_s=float(times[-1] - times[0]), clients=0, camera_updates=0)
     server.scene.add_grid("/ground", width=12.0, height=12.0, cell_size=0.25, section_size=1.0)
-    replay.build_robot()
-    look_at = replay.base_position(0)
+    replay.build_robot(robot_opacity)
+    look_at = replay.base_position(0) + CAMERA_TARGET_OFFSET
+    server.initial_camera.fov = CAMERA_FOV
     server.initial_camera.look_at = look_at
     server.initial_camera.position = look_at + CAMERA_OFFSET
     replay.show(float(times[0]))

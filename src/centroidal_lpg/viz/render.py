@@ -90,7 +90,7 @@ def _free_port() -> int:
 
 
 def render_frames(bag: Path, out: Path, name: str, times: np.ndarray | None = None, count: int = 4,
-                  width: int = 1024, height: int = 640) -> list[Path]:
+                  width: int = 1024, height: int = 640, robot_opacity: float | None = 0.7) -> list[Path]:
     """Render frames of a bag to PNG with viser in headless Chromium.
 
     Args:
@@ -101,6 +101,8 @@ def render_frames(bag: Path, out: Path, name: str, times: np.ndarray | None = No
         count: Frames when ``times`` is None.
         width: Image width [px].
         height: Image height [px].
+        robot_opacity: Robot mesh opacity (None: the URDF's), below 1 so
+            the CoM spheres inside the robot show.
 
     Returns:
         The PNG paths.
@@ -110,13 +112,13 @@ def render_frames(bag: Path, out: Path, name: str, times: np.ndarray | None = No
     """
     import viser
 
-    from ..view import CAMERA_OFFSET, open_replay
+    from ..view import CAMERA_FOV, CAMERA_OFFSET, CAMERA_TARGET_OFFSET, open_replay
     from .browser import HeadlessPage
 
     server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
     paths = []
     try:
-        replay = open_replay(Path(bag), server)
+        replay = open_replay(Path(bag), server, robot_opacity=robot_opacity)
         start = float(replay.times[0])
         times = frame_times(replay.scene, count) if times is None else np.asarray(times, dtype=float)
         connected = []
@@ -130,7 +132,8 @@ def render_frames(bag: Path, out: Path, name: str, times: np.ndarray | None = No
                 replay.show(start + float(t))
                 index = int(np.clip(np.searchsorted(replay.times, start + t, side="right") - 1, 0,
                                     len(replay.times) - 1))
-                look_at = replay.base_position(index)
+                look_at = replay.base_position(index) + CAMERA_TARGET_OFFSET
+                client.camera.fov = CAMERA_FOV
                 client.camera.up_direction = (0.0, 0.0, 1.0)
                 client.camera.position = look_at + CAMERA_OFFSET
                 client.camera.look_at = look_at
