@@ -137,6 +137,11 @@ def test_robot_description_meshes_resolve_and_embed():
     # A path of another machine resolves through its share/ part.
     foreign = "file:///home/someone/ws/install/share/" + meshes[0].uri.split("/share/", 1)[1]
     assert resolve_mesh_uri(foreign) == resolve_mesh_uri(meshes[0].uri)
+    # The package:// form resolves here too (example-robot-data's share/).
+    builder = SceneBuilder(robot)
+    package_visuals = [v for v in parse_visuals(builder.robot_description(package_uris=True)) if v.geometry == "mesh"]
+    assert all(v.uri.startswith("package://") for v in package_visuals)
+    assert [resolve_mesh_uri(v.uri) for v in package_visuals] == [resolve_mesh_uri(v.uri) for v in meshes]
     markers = robot_mesh_markers(urdf, max_faces=100)
     assert len(markers) == len(visuals)
     links = {f.name for f in robot.model.frames}

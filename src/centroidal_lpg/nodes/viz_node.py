@@ -95,7 +95,9 @@ class VizNode(CountingNode):
 
     Parameters: ``robot``, ``scenario`` (terrain boxes; '' for none),
     ``world_frame``, ``newtons_per_metre`` [N/m], ``marker_period`` [s],
-    ``mesh_faces`` (triangles per link in ``markers/robot``).
+    ``mesh_faces`` (triangles per link in ``markers/robot``),
+    ``package_uris`` (keep the URDF's ``package://`` mesh URIs instead of
+    this machine's ``file://`` paths).
     """
 
     def __init__(self, **node_options) -> None:
@@ -106,6 +108,7 @@ class VizNode(CountingNode):
         newtons_per_metre = float(self.declare_parameter("newtons_per_metre", 1000.0).value)
         self.marker_period = float(self.declare_parameter("marker_period", 0.05).value)
         mesh_faces = int(self.declare_parameter("mesh_faces", 600).value)
+        package_uris = bool(self.declare_parameter("package_uris", False).value)
         self.robot = load_robot(robot_name)
         self.scene = SceneBuilder(self.robot, self.world_frame, newtons_per_metre)
         terrain = load_scenario(scenario).terrain if scenario else ()
@@ -121,7 +124,7 @@ class VizNode(CountingNode):
 
         # Latched content goes out once, now; late joiners (Foxglove, the recorder) still get it.
         start = self.get_clock().now().nanoseconds * 1e-9
-        self.description_publisher.publish(String(data=self.scene.robot_description()))
+        self.description_publisher.publish(String(data=self.scene.robot_description(package_uris)))
         self.tf_static_publisher.publish(tf_message(self.scene.static_tf(), start))
         for topic, markers in static_markers.items():
             self.static_marker_publishers[topic].publish(marker_array_msg(markers, start))
@@ -204,8 +207,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--scenario", default="", help="scenario whose terrain boxes to draw")
+    parser.add_argument("--package-uris", action="store_true",
+                        help="keep package:// mesh URIs in /robot_description (see docs/visualization.md)")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(VizNode, ros_args, {"robot": args.robot, "scenario": args.scenario})
+    return spin_node(VizNode, ros_args, {"robot": args.robot, "scenario": args.scenario,
+                                         "package_uris": args.package_uris})
 
 
 if __name__ == "__main__":

@@ -103,8 +103,11 @@ class SceneBuilder:
         self._reference_trail = _Trail(self.trail_spacing)
         self._realised_trail = _Trail(self.trail_spacing)
 
-    def robot_description(self) -> str:
-        """URDF for ``/robot_description`` (mesh URIs as ``file://``)."""
+    def robot_description(self, package_uris: bool = False) -> str:
+        """URDF for ``/robot_description``: mesh URIs as absolute ``file://``
+        paths of this machine, or as the URDF's own ``package://`` URIs."""
+        if package_uris:
+            return self.robot.config.urdf_path.read_text()
         return robot_description(self.robot.config.urdf_path)
 
     def static_tf(self) -> list[TfEdge]:
@@ -115,7 +118,7 @@ class SceneBuilder:
                        ) -> dict[str, list[Marker]]:
         """Latched marker arrays: terrain boxes and the robot's meshes."""
         return {"markers/terrain": [delete_all(self.world_frame)] + terrain_markers(terrain, self.world_frame),
-                "markers/robot": robot_mesh_markers(self.robot_description(), max_faces)}
+                "markers/robot": robot_mesh_markers(self.robot.config.urdf_path.read_text(), max_faces)}
 
     def frame(self, time: float, q: np.ndarray, reference_com: np.ndarray | None = None,
               forces: ContactForces | None = None, with_markers: bool = True) -> SceneFrame:
