@@ -8,6 +8,8 @@ MSGS_STAMP := ros2_ws/install/.built-stamp
 # DDS stays on the loopback (notes/ros2-from-pypi.md); every rclpy process inherits this.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONUNBUFFERED := 1
+# One BLAS thread per process: the solvers are single-threaded and the machine has 2 cores.
+export OPENBLAS_NUM_THREADS ?= 1
 # Run a command inside the venv with the interface package sourced.
 RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
 SCENARIO ?= flat_walk

@@ -1,0 +1,206 @@
+"""Centroidal OCP benchmark: paper Table I, Fig. 10 scaling, receding horizon,
+and a side-by-side against CasADi Opti + IPOPT on a direct collocation.
+
+Run: python tests/benchmarks/bench_ocp.py [--quick]
+Writes tests/benchmarks/results/ocp.json and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from centroidal_lpg.contacts import ContactPatch, ContactSequence, Step, expand_steps  # noqa: E402
+from centroidal_lpg.dynamics import G0, GRAVITY  # noqa: E402
+from centroidal_lpg.mpc import RecedingHorizon  # noqa: E402
+from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, initial_state  # noqa: E402
+from centroidal_lpg.robot import load_robot  # noqa: E402
+from centroidal_lpg.scenario import load_scenario, scenario_path  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results" / "ocp.json"
+PAPER_TABLE1 = {("exp1_long_steps", "wrench"): (1.23, 22, 0.056), ("exp1_long_steps", "forces"): (3.89, 40, 0.097),
+                ("exp2_stairs", "wrench"): (8.0, 42, 0.19), ("exp3_handrail", "wrench"): (10.0, 15, 0.66)}
+
+
+def intervals_for(sequence: ContactSequence, per_second: float = 10.0) -> int:
+    """Shooting intervals for a whole sequence: ~per_second, >= 2 per phase."""
+    return max(int(round(per_second * (sequence.duration + 0.2))), 2 * len(sequence.phases) + 2)
+
+
+def walk(steps: int, stride: float = 0.25) -> ContactSequence:
+    """A flat walk of ``steps`` steps (2 * steps + 1 phases)."""
+    left = ContactPatch("left_sole", np.array([0.0, 0.085, 0.0]), friction_coefficient=0.3)
+    right = ContactPatch("right_sole", np.array([0.0, -0.085, 0.0]), friction_coefficient=0.3)
+    moves = []
+    for i in range(steps):
+        name, y = ("right_sole", -0.085) if i % 2 == 0 else ("left_sole", 0.085)
+        x = stride * (i + 1) / 2 if i < steps - 1 else stride * i / 2
+        moves.append(Step(name, ContactPatch(name, np.array([x, y, 0.0]), friction_coefficient=0.3), 0.8, 0.2))
+    return expand_steps("talos", [left, right], moves, 0.5, 0.5)
+
+
+def solve_timed(ocp: CentroidalOcp, sequence: ContactSequence, repeats: int) -> dict:
+    """Median over ``repeats`` cold solves (the first one warms caches)."""
+    ocp.solve(sequence)
+    times, solution = [], None
+    for _ in range(repeats):
+        solution = ocp.solve(sequence)
+        times.append(solution.solve_time_s)
+    total = float(np.median(times))
+    return {"total_s": total, "iterations": solution.iterations, "converged": solution.converged,
+            "per_iteration_s": total / max(solution.iterations, 1), "max_gap": solution.max_gap}
+
+
+def table1(robot, repeats: int) -> list[dict]:
+    rows = []
+    cases = [("flat_walk", "wrench"), ("flat_walk", "forces")] + list(PAPER_TABLE1)
+    for name, control in tqdm(cases, desc="Table I"):
+        if not scenario_path(name).is_file():
+            continue
+        sequence = load_scenario(name).sequence
+        ocp = CentroidalOcp(robot, OcpSettings(control=control), intervals_for(sequence))
+        row = {"experiment": name, "control": control, "motion_s": sequence.duration,
+               "intervals": ocp.intervals, "build_s": ocp.build_time_s, **solve_timed(ocp, sequence, repeats)}
+        row["per_iteration_per_motion_s"] = row["per_iteration_s"] / sequence.duration
+        paper = PAPER_TABLE1.get((name, control))
+        if paper:
+            row["paper_total_s"], row["paper_iterations"], row["paper_per_iteration_s"] = paper
+            row["speedup_vs_paper"] = paper[0] / row["total_s"]
+        rows.append(row)
+    return rows
+
+
+def scaling(robot, phase_counts: list[int]) -> list[dict]:
+    rows = []
+    for phases in tqdm(phase_counts, desc="Fig. 10 scaling"):
+        sequence = walk(max((phases - 1) // 2, 1))
+        ocp = CentroidalOcp(robot, OcpSettings(control="wrench"), 3 * len(sequence.phases) + 2)
+        result = solve_timed(ocp, sequence, 1)
+        rows.append({"phases": len(sequence.phases), "intervals": ocp.intervals, **result})
+    return rows
+
+
+def horizon(robot, horizon_s: float, tick_s: float) -> dict:
+    sequence = load_scenario("flat_walk").sequence
+    mpc = RecedingHorizon(robot, OcpSettings(control="wrench"), horizon_s)
+    mpc.set_sequence(sequence)
+    mpc.step(0.0)
+    times, iterations, fallbacks = [], [], 0
+    ticks = np.arange(tick_s, sequence.duration + 1e-9, tick_s)
+    for t in tqdm(ticks, desc="receding horizon"):
+        result = mpc.step(float(t))
+        times.append(result.solve_time_s)
+        iterations.append(result.iterations)
+        fallbacks += result.fallback
+    return {"horizon_s": horizon_s, "intervals": mpc.ocp.intervals, "tick_s": tick_s, "ticks": len(times),
+            "median_s": float(np.median(times)), "p99_s": float(np.percentile(times, 99)),
+            "median_iterations": float(np.median(iterations)), "fallbacks": int(fallbacks)}
+
+
+def collocation_baseline(robot, sequence: ContactSequence, intervals: int, ours) -> dict:
+    """What a user writes first: Opti, trapezoidal collocation of the same
+    dynamics, cost and quadratic CWC on the same grid, IPOPT defaults."""
+    grid = ours.grid
+    ocp = CentroidalOcp(robot, OcpSettings(control="wrench"), intervals)
+    p, *_ = ocp.parameters(sequence, grid, initial_state(sequence, robot))
+    P_int = p[9:9 + ocp.interval_parameter_size * intervals].reshape(ocp.interval_parameter_size, -1, order="F")
+    P_node = p[9 + ocp.interval_parameter_size * intervals:].reshape(ocp.node_parameter_size, -1, order="F")
+    reference = ours.wrench_reference
+    opti = ca.Opti()
+    X = opti.variable(9, intervals + 1)
+    W = opti.variable(6, intervals + 1)
+    x0 = initial_state(sequence, robot)
+    opti.subject_to(X[:, 0] == x0)
+
+    def rates(x, w):
+        acceleration = G0 * w[:3] + GRAVITY
+        return ca.vertcat(x[3:6], acceleration, G0 * (w[3:6] + ca.cross(reference - x[:3], w[:3]))), acceleration
+
+    cost = 0
+    settings = ocp.settings
+    for k in range(intervals + 1):
+        _, acceleration = rates(X[:, k], W[:, k])
+        phase_params = P_int[:, min(k, intervals - 1)]
+        for slot in range(2):
+            base = 42 * slot
+            direction, shape = P_node[base:base + 6, k], P_node[base + 6:base + 42, k].reshape(6, 6, order="F")
+            axial = ca.dot(ca.DM(direction), W[:, k])
+            opti.subject_to(axial >= 0)
+            opti.subject_to(axial**2 - ca.sumsqr(ca.mtimes(ca.DM(shape), W[:, k])) >= 0)
+        if P_node[-1, k] > 0:
+            opti.subject_to(X[3:9, k] == 0)
+        if k < intervals:
+            h = grid.durations[k]
+            f0, a0 = rates(X[:, k], W[:, k])
+            f1, a1 = rates(X[:, k + 1], W[:, k + 1])
+            opti.subject_to(X[:, k + 1] == X[:, k] + h / 2 * (f0 + f1))
+            l0, l1 = ca.sumsqr(a0), ca.sumsqr(a1)
+            r0, r1 = ca.sumsqr(f0[6:9]), ca.sumsqr(f1[6:9])
+            cost += h / 2 * (settings.weight_com_acceleration * (l0 + l1)
+                             + settings.weight_angular_momentum_rate * (r0 + r1)
+                             + settings.weight_proxy * (ocp.proxy_cost(X[:3, k], ca.DM(phase_params))
+                                                        + ocp.proxy_cost(X[:3, k + 1], ca.DM(phase_params))))
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    opti.set_initial(X, np.repeat(x0[:, None], intervals + 1, axis=1))
+    opti.set_initial(W[2, :], 1.0)
+    start = time.perf_counter()
+    solution = opti.solve()
+    baseline_s = time.perf_counter() - start
+    com = np.asarray(solution.value(X[:3, :])).T
+    difference = float(np.sqrt(np.mean(np.sum((com - ours.trajectory.com) ** 2, axis=1))))
+    return {"baseline_s": baseline_s, "baseline_iterations": int(solution.stats()["iter_count"]),
+            "com_rms_difference_m": difference, "same_optimum": difference < 0.02}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    args = parser.parse_args()
+    robot = load_robot("talos")
+    repeats = 1 if args.quick else 3
+    results = {"machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
+                           "load_average": os.getloadavg(), "casadi": ca.__version__}}
+    results["table1"] = table1(robot, repeats)
+    sequence = load_scenario("flat_walk").sequence
+    intervals = intervals_for(sequence)
+    ocp = CentroidalOcp(robot, OcpSettings(control="wrench"), intervals)
+    ocp.solve(sequence)
+    ours = ocp.solve(sequence)
+    baseline = collocation_baseline(robot, sequence, intervals, ours)
+    results["baseline"] = {"scenario": "flat_walk", "ours_s": ours.solve_time_s, **baseline,
+                           "ratio": baseline["baseline_s"] / ours.solve_time_s}
+    results["horizon"] = horizon(robot, 2.0, 0.1 if args.quick else 0.05)
+    results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(results, indent=2))
+    print(f"\nTable I (load average {results['machine']['load_average'][0]:.1f} on "
+          f"{results['machine']['cpu_count']} cores)")
+    print(f"{'experiment':18} {'control':7} {'motion':>7} {'total':>8} {'iter':>5} {'per it':>8} {'paper':>7} {'x':>6}")
+    for row in results["table1"]:
+        print(f"{row['experiment']:18} {row['control']:7} {row['motion_s']:6.1f}s {row['total_s']:7.3f}s "
+              f"{row['iterations']:5d} {row['per_iteration_s'] * 1e3:6.1f}ms "
+              f"{row.get('paper_total_s', float('nan')):6.2f}s {row.get('speedup_vs_paper', float('nan')):5.1f}")
+    h = results["horizon"]
+    print(f"\nReceding horizon {h['horizon_s']} s: median {h['median_s'] * 1e3:.1f} ms, "
+          f"p99 {h['p99_s'] * 1e3:.1f} ms over {h['ticks']} ticks, {h['fallbacks']} fallbacks")
+    b = results["baseline"]
+    print(f"Baseline Opti+IPOPT collocation: {b['baseline_s']:.3f} s vs ours {b['ours_s']:.3f} s "
+          f"(x{b['ratio']:.1f}), CoM RMS difference {b['com_rms_difference_m'] * 1e3:.1f} mm")
+    print("Scaling (phases: per-iteration ms): " + ", ".join(
+        f"{r['phases']}: {r['per_iteration_s'] * 1e3:.1f}" for r in results["scaling"]))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
