@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     learn.add_argument("--max-components", type=int, default=None, help="largest mixture size tried")
     learn.add_argument("--out", type=Path, default=None, help="output YAML (default: config/proxies/<robot>.yaml)")
     learn.set_defaults(run=_learn)
-    figures = commands.add_parser("figures", help="paper Fig. 2, 3, 5, 6 as PNG (+ figures.json)")
+    figures = commands.add_parser("figures", help="paper Fig. 2, 3, 5, 6 as PNG (+ proxy_figures.json)")
     figures.add_argument("--out", type=Path, default=Path("tests/benchmarks/results/paper"))
     figures.add_argument("--joint-samples", type=int, default=1000,
                          help="ground-truth configurations per contact set (Fig. 5, 6)")

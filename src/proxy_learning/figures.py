@@ -255,7 +255,7 @@ def talos_contact_sets() -> list[tuple[str, dict[str, np.ndarray]]]:
 
 def make_figures(out_dir: Path, joint_samples: int = 1000, fig2_samples: int | None = None,
                  processes: int | None = None, progress: bool = True) -> dict:
-    """Write Fig. 2, 3, 5, 6 (TALOS; Fig. 3 also Solo-12) and figures.json.
+    """Write Fig. 2, 3, 5, 6 (TALOS; Fig. 3 also Solo-12) and proxy_figures.json.
 
     Fig. 2 re-samples the right sole with the seed and sample count recorded
     in config/proxies/talos.yaml (deterministic), so it shows the very data
@@ -290,5 +290,5 @@ def make_figures(out_dir: Path, joint_samples: int = 1000, fig2_samples: int | N
         scenarios.append((label, placements, joint.com_world))
     report["fig5"] = plot_independence(talos, scenarios, "product", out_dir / "fig5_independence_product.png")
     report["fig6"] = plot_independence(talos, scenarios, "min", out_dir / "fig6_independence_min.png")
-    (out_dir / "figures.json").write_text(json.dumps(report, indent=2))
+    (out_dir / "proxy_figures.json").write_text(json.dumps(report, indent=2))
     return report
