@@ -13,6 +13,8 @@ export OPENBLAS_NUM_THREADS ?= 1
 # Run a command inside the venv with the interface package sourced.
 RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
 SCENARIO ?= flat_walk
+# The demo ticks the LPG at 20 Hz of simulated time (each tick is a full re-solve).
+DEMO_RATE ?= 20
 QUICK ?=
 
 .PHONY: setup demo demo-processes bag-info bag-plot test bench paper clean
@@ -35,7 +37,7 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	touch $@
 
 demo: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO)
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE)
 
 # The same run with one OS process per node (wall clock).
 demo-processes: setup

@@ -4,7 +4,9 @@ name: talos
 urdf: talos_data/robots/talos_reduced.urdf
 srdf: talos_data/srdf/talos.srdf
 reference_posture: half_sitting
-default_friction: 0.3
+# Rubber soles on concrete; the inner CWC (alpha = 0.3) leaves an effective
+# tangential-to-normal ratio of about alpha * mu, so mu = 0.3 made 0.9 m strides infeasible.
+default_friction: 0.5
 effectors:
   left_sole:
     frame: left_sole_link
