@@ -6,15 +6,14 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 import yaml
 
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.viz.bag import read_scene_bag
-from centroidal_lpg.viz.kinematics import LinkKinematics, q_from_joint_state
+from centroidal_lpg.viz.kinematics import q_from_joint_state
 from centroidal_lpg.viz.markers import MarkerAction, MarkerType
-from viz_fixtures import write_test_bag
+from viz_fixtures import assert_tf_matches_joint_states, write_test_bag
 
 REPO = Path(__file__).resolve().parents[1]
 FOXGLOVE_TOPICS = ("/robot_description", "/tf", "/tf_static", "/markers/contacts", "/markers/com",
@@ -69,22 +68,16 @@ def test_built_tf2_msgs_has_the_upstream_type_hash():
 
 
 def test_tf_matches_pinocchio_forward_kinematics_of_recorded_joint_states(talos_bag):
-    path, _, q_written, _ = talos_bag
+    path, times, q_written, _ = talos_bag
     robot = load_robot("talos")
     scene = read_scene_bag(path)
-    assert len(scene.joint_states) == len(scene.base_poses) == len(scene.tf)
-    kinematics = LinkKinematics(robot.model)
-    world_poses = scene.world_poses()
-    data = robot.model.createData()
-    for k, ((t_js, names, positions), (t_base, base_position, base_quaternion)) in enumerate(
+    assert len(scene.joint_states) == len(scene.base_poses) == len(scene.tf) == len(times)
+    # The recorded joint states + base pose are the configurations written.
+    for k, ((_, names, positions), (_, base_position, base_quaternion)) in enumerate(
             zip(scene.joint_states, scene.base_poses)):
-        assert t_js == pytest.approx(t_base, abs=1e-9)
         q = q_from_joint_state(robot.model, names, positions, base_position, base_quaternion, robot.q_reference)
-        np.testing.assert_allclose(q, q_written[k], atol=1e-12)
-        pin.framesForwardKinematics(robot.model, data, q)
-        for link, frame_id in kinematics.link_frame_ids.items():
-            np.testing.assert_allclose(world_poses[k][link], data.oMf[frame_id].homogeneous, atol=1e-9,
-                                       err_msg=f"{link} at message {k}")
+        np.testing.assert_allclose(q, q_written[k], rtol=0.0, atol=1e-12)
+    assert assert_tf_matches_joint_states(scene, robot) == len(times)
 
 
 def test_marker_content_read_back(talos_bag):
@@ -98,7 +91,7 @@ def test_marker_content_read_back(talos_bag):
     # The realised CoM sphere is Pinocchio's CoM of the configuration at that stamp.
     time0, com0 = scene.markers["markers/com"][0]
     realised = next(m for m in com0 if m.ns == "realised" and m.type == MarkerType.SPHERE)
-    np.testing.assert_allclose(realised.position, robot.com(q[0]), atol=1e-12)
+    np.testing.assert_allclose(realised.position, robot.com(q[0]), rtol=0.0, atol=1e-12)
     # Arrows at 1000 N/m: their sum is the reference's total contact force
     # at that instant (double support at t = 0: 8 contact points).
     start = scene.times[0]

@@ -113,7 +113,7 @@ def test_viz_node_publishes_a_consistent_scene():
         world = compose_tf(edges)
         pin.framesForwardKinematics(robot.model, data, q[k])
         for link, frame_id in kinematics.link_frame_ids.items():
-            np.testing.assert_allclose(world[link], data.oMf[frame_id].homogeneous, atol=1e-9)
+            np.testing.assert_allclose(world[link], data.oMf[frame_id].homogeneous, rtol=0.0, atol=1e-9)
     assert len(received["markers/com"]) == len(times)
     forces = received["markers/forces"][0].markers
     arrows = [m for m in forces if m.ns == "forces"]

@@ -38,7 +38,7 @@ def test_tf_tree_composes_to_pinocchio_placements(name):
         world = compose_tf(edges)
         pin.framesForwardKinematics(robot.model, robot.data, q)
         for link, frame_id in kinematics.link_frame_ids.items():
-            np.testing.assert_allclose(world[link], robot.data.oMf[frame_id].homogeneous, atol=1e-12)
+            np.testing.assert_allclose(world[link], robot.data.oMf[frame_id].homogeneous, rtol=0.0, atol=1e-12)
 
 
 def test_static_edges_do_not_move_and_dynamic_ones_do():
@@ -62,7 +62,7 @@ def test_joint_state_round_trip():
         names = actuated_joint_names(robot.model)
         q_back = q_from_joint_state(robot.model, names, joint_positions_from_q(robot.model, q), q[:3], q[3:7],
                                     robot.q_reference)
-        np.testing.assert_allclose(q_back, q, atol=1e-14)
+        np.testing.assert_allclose(q_back, q, rtol=0.0, atol=1e-14)
 
 
 def test_contact_markers_sit_on_the_soles():
@@ -161,7 +161,7 @@ def test_scene_frame_content():
     frame = builder.frame(10.5, robot.q_reference, reference_com=reference)
     for markers in frame.markers.values():
         assert markers[0].action == MarkerAction.DELETEALL
-    np.testing.assert_allclose(frame.realised_com, robot.com(robot.q_reference), atol=1e-12)
+    np.testing.assert_allclose(frame.realised_com, robot.com(robot.q_reference), rtol=0.0, atol=1e-12)
     spheres = {m.ns: m for m in frame.markers["markers/com"] if m.type == MarkerType.SPHERE}
     np.testing.assert_allclose(spheres["reference"].position, reference)
     assert all(not e.static for e in frame.tf)

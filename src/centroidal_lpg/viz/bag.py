@@ -25,6 +25,8 @@ from .markers import Marker, MarkerAction, MarkerType
 from .scene import DYNAMIC_MARKER_TOPICS, STATIC_MARKER_TOPICS, SceneBuilder, forces_from_state
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
+BASE_POSE_TOPIC = "/ik/base_pose"
+"""The floating base, published by the ik node next to /joint_states."""
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 
 
@@ -142,12 +144,12 @@ class SceneBagWriter:
 
     def write_base_pose(self, position: np.ndarray, quaternion_xyzw: np.ndarray, time: float,
                         frame_id: str = "world") -> None:
-        """``/base_pose`` (geometry_msgs/PoseStamped of the floating base)."""
+        """``/ik/base_pose`` (geometry_msgs/PoseStamped of the floating base), as the ik node publishes it."""
         types = self.typestore.types
         pose = types["geometry_msgs/msg/Pose"](
             position=types["geometry_msgs/msg/Point"](*map(float, position)),
             orientation=types["geometry_msgs/msg/Quaternion"](*map(float, quaternion_xyzw)))
-        self._write("/base_pose", "geometry_msgs/msg/PoseStamped",
+        self._write(BASE_POSE_TOPIC, "geometry_msgs/msg/PoseStamped",
                     types["geometry_msgs/msg/PoseStamped"](header=self._header(time, frame_id), pose=pose), time)
 
 
@@ -231,8 +233,9 @@ class RecordedScene:
         static_edges: ``/tf_static`` edges, child -> (parent, transform (4, 4)).
         tf: ``/tf`` messages: (time, {child: (parent, transform)}).
         markers: Per marker topic (without the leading ``/``): (time, markers).
-        joint_states: (time, names, positions) of ``/joint_states``.
-        base_poses: (time, position (3,), quaternion xyzw (4,)) of ``/base_pose``.
+        joint_states: (stamp, names, positions) of ``/joint_states``.
+        base_poses: (stamp, position (3,), quaternion xyzw (4,)) of ``/ik/base_pose``.
+        tf_stamps: Header stamp of each ``/tf`` message [s] (its first transform's).
         topics: Every topic of the bag with its message type.
     """
 
@@ -242,6 +245,7 @@ class RecordedScene:
     markers: dict[str, list[tuple[float, list[Marker]]]] = field(default_factory=lambda: defaultdict(list))
     joint_states: list[tuple[float, list[str], np.ndarray]] = field(default_factory=list)
     base_poses: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
+    tf_stamps: list[float] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
 
     @property
@@ -317,7 +321,7 @@ def read_scene_bag(path: Path | str) -> RecordedScene:
     with AnyReader([path]) as reader:
         scene.topics = {c.topic: c.msgtype for c in reader.connections}
         wanted = [c for c in reader.connections
-                  if c.topic in ("/robot_description", "/tf", "/tf_static", "/joint_states", "/base_pose")
+                  if c.topic in ("/robot_description", "/tf", "/tf_static", "/joint_states", BASE_POSE_TOPIC)
                   or c.msgtype == MARKER_ARRAY_TYPE]
         for connection, timestamp, data in reader.messages(connections=wanted):
             message = reader.deserialize(data, connection.msgtype)
@@ -329,10 +333,11 @@ def read_scene_bag(path: Path | str) -> RecordedScene:
                 scene.static_edges.update(_edges_from_tf(message))
             elif topic == "/tf":
                 scene.tf.append((time, _edges_from_tf(message)))
+                scene.tf_stamps.append(_seconds(message.transforms[0].header.stamp) if message.transforms else time)
             elif topic == "/joint_states":
                 scene.joint_states.append((_seconds(message.header.stamp), list(message.name),
                                            np.asarray(message.position, dtype=float)))
-            elif topic == "/base_pose":
+            elif topic == BASE_POSE_TOPIC:
                 p, o = message.pose.position, message.pose.orientation
                 scene.base_poses.append((_seconds(message.header.stamp), np.array([p.x, p.y, p.z]),
                                          np.array([o.x, o.y, o.z, o.w])))

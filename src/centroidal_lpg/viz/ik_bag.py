@@ -4,7 +4,7 @@ the quasi-static CoM reference of a scenario (wb_ik), written with rosbags.
     python -m centroidal_lpg.viz.ik_bag --scenario flat_walk --out bags/flat_walk_ik
 
 Same topics as a pipeline run records from the viz node (``/robot_description``,
-``/tf``, ``/tf_static``, ``markers/*``, ``/joint_states``, ``/base_pose``), so
+``/tf``, ``/tf_static``, ``markers/*``, ``/joint_states``, ``/ik/base_pose``), so
 Foxglove, ``centroidal_lpg.view`` and ``centroidal_lpg.viz.render`` read it
 alike. The CoM reference is wb_ik's minimum-jerk quasi-static stand-in, not
 the centroidal OCP: use it to look at a scenario before the LPG runs it.
