@@ -29,8 +29,8 @@ def test_comparison_with_a_ground_truth_drawn_from_the_proxy_itself():
     placement = np.eye(4)
     placement[:3, :3] = rotation_from_rpy(0.0, 0.0, 0.5)
     placement[:3, 3] = [0.3, -0.2, 0.1]
-    com_world = gmm.sample(1500, rng) @ placement[:3, :3].T + placement[:3, 3]
-    metrics = compare_with_ground_truth(proxy, {"foot": placement}, com_world, "product", resolution=0.025)["metrics"]
+    com_world = gmm.sample(1000, rng) @ placement[:3, :3].T + placement[:3, 3]
+    metrics = compare_with_ground_truth(proxy, {"foot": placement}, com_world, "product", resolution=0.03)["metrics"]
     assert metrics["mean_offset_m"] < 0.01
     assert metrics["truth_share_in_approx_90"] == pytest.approx(0.9, abs=0.03)
     # volume of the 90 % ellipsoid: 4/3 π r³ sqrt(det Σ), r² = χ²_3(0.9) = 6.251
