@@ -4,8 +4,8 @@ name: talos
 urdf: talos_data/robots/talos_reduced.urdf
 srdf: talos_data/srdf/talos.srdf
 reference_posture: half_sitting
-# Rubber soles on concrete; the inner CWC (alpha = 0.3) leaves an effective
-# tangential-to-normal ratio of about alpha * mu, so mu = 0.3 made 0.9 m strides infeasible.
+# Rubber soles on concrete. The inner CWC (alpha = 0.3) leaves far less
+# tangential force than mu allows, so a low mu starves the wrench formulation.
 default_friction: 0.5
 effectors:
   left_sole:
