@@ -17,9 +17,10 @@ Transcription (paper Sec. V-B):
     * the dynamics are integrated exactly, better than the RK4 the paper
       asks for: with affine forces ddc is affine in time, so c is a cubic in
       closed form, and dL/dt = sum p_j x f_j - c x F is a quartic that
-      Gauss-Legendre quadrature integrates exactly; every cost term is a
-      Gauss-Legendre quadrature on the same nodes, so the proxy is
-      integrated continuously (Sec. V-B e), not only checked at the nodes.
+      Gauss-Legendre quadrature integrates exactly; ||ddc||^2 and ||dL||^2
+      are integrated on the same nodes, and the proxy -log p(c) at the exact
+      mid-interval CoM (or on the Gauss nodes, ``proxy_nodes``), so it is
+      integrated along the motion (Sec. V-B e), not only at the nodes.
 
 Constraints: continuity (gaps), x(0) = x0, cones at every node (Lorentz
 cones of the point forces, or the quadratic CWC of the phases around the
@@ -240,8 +241,12 @@ class CentroidalOcp:
             momentum_rate = G0 * (torque + ca.cross(reference - com, force))
             acceleration = acceleration0 + jerk * t
             momentum_gain += weight * h * momentum_rate
-            quad += weight * h * ca.vertcat(ca.sumsqr(acceleration), ca.sumsqr(momentum_rate),
-                                            self.proxy_cost(com, p_int))
+            quad += weight * h * ca.vertcat(ca.sumsqr(acceleration), ca.sumsqr(momentum_rate), 0)
+        if s.proxy_nodes == "midpoint":
+            quad[2] = h * self.proxy_cost(com_at(h / 2), p_int)
+        else:
+            for sigma, weight in zip(nodes, weights):
+                quad[2] += weight * h * self.proxy_cost(com_at(sigma * h), p_int)
         x_next = ca.vertcat(com_at(h), velocity0 + acceleration0 * h + jerk * h**2 / 2,
                             momentum0 + momentum_gain, wrench1)
         rate = ca.sumsqr(wrench1 - wrench0) / ca.fmax(h, 1e-6)  # integral of ||d omega/dt||^2
