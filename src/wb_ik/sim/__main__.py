@@ -55,6 +55,7 @@ def save_plot(log: RunLog, path: str, title: str) -> None:
     top.axis("equal")
     top.legend(fontsize=8)
     side.plot(log.times, plan[:, 1], "k--", label="planned CoM y")
+    side.plot(log.times, np.array(log.com_planned)[:, 1], "k:", label="tracked CoM y (re-planned)")
     side.plot(log.times, com[:, 1], label="measured CoM y")
     side.plot(log.times, com[:, 0] - plan[:, 0], label="CoM x error")
     side.set_xlabel("time [s]")

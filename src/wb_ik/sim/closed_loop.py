@@ -131,8 +131,7 @@ class RunMetrics:
 
 
 def run(simulator: Simulator, controller: TrackingController, reference: PlanReference, duration: float,
-        pushes: tuple[Push, ...] = (), replanner: Replanner | None = None, replan_period: float = 0.1,
-        on_step: Callable[[MeasuredState], None] | None = None) -> RunLog:
+        pushes: tuple[Push, ...] = (), replanner: Replanner | None = None, replan_period: float = 0.1) -> RunLog:
     """Simulate ``duration`` [s] of the plan from the simulator's current state.
 
     Args:
@@ -145,7 +144,6 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
         replanner: Re-plans from the measured state every ``replan_period``
             (None: keep the original plan).
         replan_period: LPG tick [s].
-        on_step: Called with every measurement (e.g. a ROS publisher).
     """
     log = RunLog()
     for push in pushes:
@@ -187,8 +185,6 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
             log.effector_positions[name].append(positions[name])
             log.in_contact[name].append(name in measured.contact_wrenches)
             log.planned_contact[name].append(name in target.contacts)
-        if on_step is not None:
-            on_step(measured)
         if _fallen(measured, initial_height):
             log.fell = True
             log.fall_time = measured.time
@@ -312,7 +308,8 @@ class Experiment:
                                                   ControllerSettings.joint_space())
         self._nominal: RunLog | None = None
 
-    def _metrics(self, log: RunLog) -> RunMetrics:
+    def evaluate(self, log: RunLog) -> RunMetrics:
+        """Metrics of a run of this experiment."""
         return metrics(log, self.sequence, self.duration, self.simulator.timestep)
 
     def closed_loop(self, pushes: tuple[Push, ...] = ()) -> tuple[RunLog, RunMetrics]:
@@ -322,7 +319,7 @@ class Experiment:
         log = run(self.simulator, self.closed_controller,
                   PlanReference(self.robot, self.sequence, self.trajectory, posture=self.q0),
                   self.duration, pushes, replanner, self.replan_period)
-        return log, self._metrics(log)
+        return log, self.evaluate(log)
 
     @property
     def nominal(self) -> RunLog:
@@ -338,4 +335,4 @@ class Experiment:
         log = run(self.simulator, self.open_controller,
                   PlanReference(self.robot, self.sequence, self.trajectory, joints=joints),
                   self.duration, pushes)
-        return log, self._metrics(log)
+        return log, self.evaluate(log)
