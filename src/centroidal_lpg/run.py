@@ -2,7 +2,7 @@
 
     python -m centroidal_lpg.run --scenario flat_walk [--robot talos] [--rate 100]
         [--horizon 2.0] [--control forces|wrench] [--bag bags/<name>]
-        [--realtime | --processes]
+        [--closed-loop] [--realtime | --processes]
 
 Default (stepped): every node in this process on a MultiThreadedExecutor,
 with sim time. The runner publishes ``/clock`` t_k = k / rate, waits until
@@ -18,6 +18,7 @@ and prints a summary read back from the bag.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import os
 import signal
 import subprocess
@@ -60,6 +61,7 @@ def _wait(condition, what: str, timeout_s: float = DELIVERY_TIMEOUT_S) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
+            faulthandler.dump_traceback(all_threads=True)  # where every thread is stuck
             raise TimeoutError(f"stuck waiting for {what}")
         time.sleep(0.0005)
 
@@ -98,15 +100,16 @@ class SteppedPipeline:
         self._publish_clock(0.0)
         self.recorder = RecorderNode(**params(bag=str(options.bag_path()), discovery_period=0.0))
         self.contact_sequence = ContactSequenceNode(**params(robot=options.robot))
-        self.lpg = LpgNode(**params(rate=options.rate, horizon=options.horizon, control=options.control,
-                                    robot=options.robot, closed_loop=options.closed_loop, use_timer=False))
+        self.lpg = LpgNode(**params(rate=float(options.rate), horizon=float(options.horizon),
+                                    control=options.control, robot=options.robot,
+                                    closed_loop=options.closed_loop, use_timer=False))
         self.ik = None
         if with_ik is None:
             with_ik = _wb_ik_available()
         if with_ik:
             from .nodes.ik_node import IkNode
 
-            self.ik = IkNode(**params(robot=options.robot))
+            self.ik = IkNode(**params(robot=options.robot, rate=float(options.rate)))
         from .nodes.viz_node import VizNode
 
         self.viz = VizNode(**params(robot=options.robot, scenario=options.scenario))
@@ -213,8 +216,11 @@ class SteppedPipeline:
         bar.close()
 
     def close(self) -> Path:
-        """Stop everything, finish the bag; returns its path."""
-        self.settle()
+        """Stop everything, finish the bag (also after a failed run); returns its path."""
+        try:
+            self.settle()
+        except TimeoutError as error:
+            print(f"closing the bag anyway: {error}", file=sys.stderr)
         self.executor.shutdown()
         self._thread.join(timeout=10)
         self.recorder.close()
@@ -267,13 +273,14 @@ def run_realtime(options: RunOptions) -> Path:
     rclpy.init()
     recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(options.bag_path()))])
     lpg = LpgNode(parameter_overrides=[Parameter(k, value=v) for k, v in dict(
-        rate=options.rate, horizon=options.horizon, control=options.control, robot=options.robot,
-        closed_loop=options.closed_loop).items()])
+        rate=float(options.rate), horizon=float(options.horizon), control=options.control,
+        robot=options.robot, closed_loop=options.closed_loop).items()])
     nodes = [recorder, lpg]
     if _wb_ik_available():
         from .nodes.ik_node import IkNode
 
-        nodes.append(IkNode(parameter_overrides=[Parameter("robot", value=options.robot)]))
+        nodes.append(IkNode(parameter_overrides=[Parameter("robot", value=options.robot),
+                                                 Parameter("rate", value=float(options.rate))]))
     from .nodes.viz_node import VizNode
 
     nodes.append(VizNode(parameter_overrides=[Parameter("robot", value=options.robot),
@@ -372,7 +379,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
     parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
-    parser.add_argument("--control", choices=("forces", "wrench"), default="forces")
+    parser.add_argument("--control", choices=("forces", "wrench"), default="wrench")
     parser.add_argument("--bag", default="", help="bag folder (default bags/<scenario>_<date>)")
     parser.add_argument("--closed-loop", action="store_true",
                         help="lpg re-plans from centroidal_state_measured")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -92,7 +93,19 @@ class IkNode(CountingNode):
         self.sequence, self.start_s = sequence, start_s
 
     def on_reference(self, msg: CentroidalStateMsg) -> None:
-        """One IK step on a reference of the active plan."""
+        """One IK step on a reference of the active plan; never raises (a
+        library failure is reported on lpg/status and the node goes on)."""
+        try:
+            self._step(msg)
+        except Exception as error:  # noqa: BLE001  (the node must survive any IK failure)
+            self.steps += 1
+            self.failures += 1
+            self.get_logger().error(f"IK raised: {error!r}\n{traceback.format_exc()}")
+            self.status_publisher.publish(status_msg(
+                SOURCE, time_from_msg(msg.header.stamp), SolverStatus.ERROR, plan_id=msg.plan_id,
+                active_plan_id=msg.plan_id, error_reason="ik_failed", message=f"IK raised: {error!r}"))
+
+    def _step(self, msg: CentroidalStateMsg) -> None:
         if self.sequence is None or msg.plan_id != self.sequence.plan_id:
             self.ignored += 1  # a reference of a plan we have not seen yet or replaced
             return

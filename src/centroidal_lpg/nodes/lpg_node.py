@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import traceback
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,7 +118,7 @@ class LpgNode(CountingNode):
         super().__init__("lpg", **node_options)
         self.rate = float(self.declare_parameter("rate", 100.0).value)
         self.horizon = float(self.declare_parameter("horizon", 2.0).value)
-        self.control = str(self.declare_parameter("control", "forces").value)
+        self.control = str(self.declare_parameter("control", "wrench").value)
         self.robot_name = str(self.declare_parameter("robot", "talos").value)
         self.closed_loop = bool(self.declare_parameter("closed_loop", False).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
@@ -212,8 +213,10 @@ class LpgNode(CountingNode):
             message = result.message
             horizon = result.trajectory if result.trajectory.is_finite() else None
             fallback = bool(result.fallback)
-        except LpgError as error:
-            horizon, message = None, f"solver raised: {error}"
+        except Exception as error:  # noqa: BLE001  (any solver failure becomes a fallback, never a dead node)
+            horizon, message = None, f"solver raised: {error!r}"
+            if not isinstance(error, LpgError):
+                self.get_logger().error(traceback.format_exc())
         if not ok and not fallback:
             fallback = True
             horizon = None
