@@ -1,7 +1,6 @@
-"""Centroidal plans from the OCP for the simulation: the whole sequence
-offline, and re-planning from the measured state in receding horizon (paper
-Sec. V-C), what the LPG does in closed loop, here called in-process from the
-simulation loop."""
+"""Centroidal plans for the simulation: the OCP over the whole sequence
+offline, and the LPG's receding horizon re-planning from the measured state
+(paper Sec. V-C), called in-process from the simulation loop."""
 
 from __future__ import annotations
 
@@ -9,7 +8,8 @@ import numpy as np
 
 from centroidal_lpg.contacts import ContactSequence
 from centroidal_lpg.exceptions import SolverError
-from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, OcpSolution
+from centroidal_lpg.mpc import RecedingHorizon
+from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
 
@@ -30,81 +30,70 @@ def offline_plan(robot: RobotModel, sequence: ContactSequence,
     return solution.trajectory
 
 
-class OcpReplanner:
-    """Solves the centroidal OCP over [t, t + horizon] from the measured
-    state (c, dc/dt, L / m), warm-started from the previous solve.
+class MpcReplanner:
+    """The LPG's receding horizon (:class:`centroidal_lpg.mpc.RecedingHorizon`)
+    re-planning from the measured state: each call is one LPG tick. A failed
+    tick keeps the current plan (the MPC's own fallback is the same plan,
+    shifted).
 
     Args:
-        robot: The robot.
+        mpc: The receding horizon (its OCP is built once; share it between
+            runs: this resets its sequence and warm start).
         sequence: Contact sequence being executed.
-        ocp: A built OCP (its build is the slow part: share it between runs).
-        horizon: Window length [s].
 
     Attributes:
-        failures: Solves that did not converge (their plan is not used).
-        solve_times: Wall time of every solve [s].
+        failures: Ticks whose solve did not converge.
+        solve_times: Wall time of every tick's solve [s].
     """
 
-    def __init__(self, robot: RobotModel, sequence: ContactSequence, ocp: CentroidalOcp,
-                 horizon: float = 2.0) -> None:
-        self.robot = robot
+    def __init__(self, mpc: RecedingHorizon, sequence: ContactSequence) -> None:
+        self.mpc = mpc
         self.sequence = sequence
-        self.ocp = ocp
-        self.horizon = horizon
-        self.previous: OcpSolution | None = None
+        mpc.set_sequence(sequence)
         self.failures = 0
         self.solve_times: list[float] = []
 
-    @classmethod
-    def build_ocp(cls, robot: RobotModel, horizon: float = 2.0, settings: OcpSettings | None = None) -> CentroidalOcp:
-        """The OCP sized for ``horizon`` [s] at the settings' interval density."""
-        settings = settings or OcpSettings.from_yaml()
-        intervals = max(4, int(round(horizon * settings.intervals_per_second)))
-        return CentroidalOcp(robot, settings, intervals)
-
     def replan(self, time: float, measured: CentroidalState) -> CentroidalTrajectory | None:
         """Plan from the measured state at sequence time ``time`` [s]; None
-        when the solve fails or the sequence is over (the caller keeps its
+        when the tick fails or the sequence is over (the caller keeps its
         current plan, which ends at rest)."""
         if time >= self.sequence.duration:
             return None
-        x0 = np.concatenate([measured.com, measured.com_velocity, measured.angular_momentum / self.robot.mass])
-        solution = self.ocp.solve(self.sequence, x0=x0, t0=time, horizon=self.horizon, warm_start=self.previous)
-        self.solve_times.append(solution.solve_time_s)
-        if not solution.converged:
+        result = self.mpc.step(time, measured_state=measured)
+        self.solve_times.append(result.solve_time_s)
+        if not result.ok:
             self.failures += 1
             return None
-        self.previous = solution
-        return solution.trajectory
+        return result.trajectory
 
 
 class ReplannerFactory:
-    """Builds the OCP once and a fresh :class:`OcpReplanner` per run.
+    """One receding horizon for many runs, a fresh :class:`MpcReplanner` per run.
 
     Args:
         robot: The robot.
         sequence: Contact sequence of the runs.
         horizon: Window length [s].
+        settings: OCP settings (default: ``config/ocp.yaml`` or the defaults).
     """
 
-    def __init__(self, robot: RobotModel, sequence: ContactSequence, horizon: float = 2.0) -> None:
-        self.robot = robot
+    def __init__(self, robot: RobotModel, sequence: ContactSequence, horizon: float = 2.0,
+                 settings: OcpSettings | None = None) -> None:
         self.sequence = sequence
-        self.horizon = horizon
-        self.ocp = OcpReplanner.build_ocp(robot, horizon)
-        self.replanners: list[OcpReplanner] = []
+        self.mpc = RecedingHorizon(robot, settings or OcpSettings.from_yaml(), horizon_s=horizon)
+        self.replanners: list[MpcReplanner] = []
 
-    def __call__(self) -> OcpReplanner:
-        replanner = OcpReplanner(self.robot, self.sequence, self.ocp, self.horizon)
+    def __call__(self) -> MpcReplanner:
+        replanner = MpcReplanner(self.mpc, self.sequence)
         self.replanners.append(replanner)
         return replanner
 
     @property
     def solve_times(self) -> list[float]:
-        """Wall time of every solve of every run [s]."""
+        """Wall time of every tick of every run [s]."""
         return [t for r in self.replanners for t in r.solve_times]
 
     @property
     def failures(self) -> int:
-        """Failed solves over every run."""
+        """Failed ticks over every run."""
         return sum(r.failures for r in self.replanners)
