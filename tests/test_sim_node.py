@@ -1,5 +1,5 @@
-"""The sim node in-process: it walks a contact sequence with the stand-in
-plan, publishes consistent measurements, and takes pushes from its topic."""
+"""The sim node in-process: standing, it publishes consistent measurements
+and recovers from a push taken from its topic; a sequence gives it a plan."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("lpg_msgs.msg", reason="ros2_ws not built (make setup builds lpg_msgs)")
+
+from pipeline_fixtures import domain_id_for  # noqa: E402
 
 from centroidal_lpg.contacts import ContactPatch, Step, expand_steps  # noqa: E402
 from centroidal_lpg.robot import load_robot  # noqa: E402
@@ -29,7 +31,7 @@ def _patch(effector: str, x: float, y: float) -> ContactPatch:
     return ContactPatch(effector, np.array([x, y, 0.0]), np.eye(3), 0.3)
 
 
-def test_sim_node_walks_publishes_and_takes_pushes():
+def test_sim_node_publishes_takes_pushes_and_plans():
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
     from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
@@ -44,7 +46,7 @@ def test_sim_node_walks_publishes_and_takes_pushes():
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=30 + os.getpid() % 60)
+    rclpy.init(context=context, domain_id=domain_id_for(61))
     robot = load_robot("talos")
     sequence = expand_steps("talos", [_patch("left_sole", 0.0, 0.085), _patch("right_sole", 0.0, -0.085)],
                             [Step("right_sole", _patch("right_sole", 0.1, -0.085), 0.8, 1.0)], 1.0, 1.0, plan_id=7)
@@ -65,34 +67,28 @@ def test_sim_node_walks_publishes_and_takes_pushes():
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(sim)
         executor.add_node(probe)
-        sequence_pub.publish(sequence_to_msg(sequence, 0.0, "world"))
-        _spin_until(executor, lambda: sim.sequence is not None)
-        assert sim.sequence.plan_id == 7
-
+        # Standing (no plan yet): measurements are consistent.
         published = 0
-        while sim.time_s < sequence.duration:
+        while sim.time_s < 0.5:
             sim.advance(0.05)
             published += 1
-            executor.spin_once(timeout_sec=0.0)
         _spin_until(executor, lambda: all(len(received.get(t, [])) >= published for t in
                                           ("joint_states", "base_pose", "centroidal_state_measured", "/clock")))
-
         joints = received["joint_states"][-1]
         assert len(joints.name) == robot.model.nv - 6 and np.all(np.isfinite(joints.position))
         assert np.all(np.abs(joints.effort) <= robot.model.effortLimit[6:] + 1e-9)
         measured = received["centroidal_state_measured"][-1]
-        assert measured.plan_id == 7
-        final_com = sim.plan.trajectory.state_at(sequence.duration).com
-        assert np.linalg.norm(xyz_of(measured.com) - final_com) < 0.05
+        standing_com = robot.com(robot.q_reference)
+        assert np.linalg.norm(xyz_of(measured.com) - standing_com) < 0.01
         assert {c.effector for c in measured.contacts} == {"left_sole", "right_sole"}
         weight = sum(c.wrench.force.z for c in measured.contacts)
-        assert weight == pytest.approx(robot.mass * 9.81, rel=0.05)
+        assert weight == pytest.approx(robot.mass * 9.81, rel=0.02)
         for contact in measured.contacts:  # the centre of pressure lies under the sole
-            sole = sequence.phases[-1].contact(contact.effector).position_world
+            sole = robot.transform_effector_to_world(robot.q_reference, contact.effector)[:3, 3]
             cop = xyz_of(contact.points[0].position)
             assert abs(cop[0] - sole[0]) <= 0.1 + 1e-6 and abs(cop[1] - sole[1]) <= 0.065 + 1e-6
-        right = sequence.phases[-1].contact("right_sole").position_world
-        assert np.linalg.norm(sim.simulator.effector_positions()["right_sole"][:2] - right[:2]) < 0.02
+        pose = received["base_pose"][-1].pose.position
+        assert abs(pose.z - robot.q_reference[2]) < 0.01
         stamps = [time_from_msg(m.clock) for m in received["/clock"]]
         assert np.all(np.diff(stamps) > 0) and stamps[-1] == pytest.approx(sim.time_s, abs=1e-9)
 
@@ -104,7 +100,16 @@ def test_sim_node_walks_publishes_and_takes_pushes():
         assert pushed.centroidal.com_velocity[1] > 0.02
         recovered = sim.advance(1.5)
         assert np.linalg.norm(recovered.centroidal.com_velocity) < 0.02
-        assert np.linalg.norm(recovered.centroidal.com[:2] - final_com[:2]) < 0.02
+        assert np.linalg.norm(recovered.centroidal.com[:2] - standing_com[:2]) < 0.02
+
+        # A sequence gives the node its stand-in plan (the walk itself:
+        # test_sim_ros_closed_loop.py).
+        sequence_pub.publish(sequence_to_msg(sequence, sim.time_s, "world"))
+        _spin_until(executor, lambda: sim.sequence is not None)
+        assert sim.sequence.plan_id == 7 and sim.plan is not None
+        mid_swing = 0.5 * (sequence.start_times[1] + sequence.start_times[2])
+        reference = sim.plan.at(mid_swing)
+        assert reference.contacts == ("left_sole",) and set(reference.effector_targets) == {"right_sole"}
         sim.destroy_node()
         probe.destroy_node()
     finally:

@@ -87,6 +87,7 @@ class SimNode(CountingNode):
         self.plan: PlanReference | None = None
         self.torque = np.zeros(len(mj.joint_names))
         self.pushes_received = 0
+        self.trajectories_received = 0
         self.joint_publisher = self.create_publisher(JointState, "joint_states", QOS_STREAM)
         self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE, QOS_STREAM)
         self.measured_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_MEASURED, QOS_STREAM)
@@ -126,6 +127,7 @@ class SimNode(CountingNode):
         if self.sequence is None or msg.plan_id != self.sequence.plan_id or not msg.knots:
             return
         trajectory = trajectory_from_msg(msg, self.start_s, self.robot.mass)
+        self.trajectories_received += 1
         if self.plan is None:
             self.plan = PlanReference(self.robot, self.sequence, trajectory, posture=self.q_posture)
         else:
