@@ -148,7 +148,8 @@ def main() -> None:
           f"push {PUSH_DURATION} s at lift-off + {PUSH_DELAY} s")
     print(f"{'direction':<20}{'closed loop [N s]':>20}{'open loop [N s]':>18}")
     for row in rows:
-        print(f"{row['direction']:<20}{row['closed_loop_max_impulse_Ns']:>20.1f}{row['open_loop_max_impulse_Ns']:>18.1f}")
+        print(f"{row['direction']:<20}{row['closed_loop_max_impulse_Ns']:>20.1f}"
+              f"{row['open_loop_max_impulse_Ns']:>18.1f}")
     for row in replan_rows:
         print(f"{row['direction'] + ' + re-planning':<20}{row['closed_loop_replan_max_impulse_Ns']:>20.1f}"
               f"{'':>18}  (OCP solve median {row['median_solve_ms']:.0f} ms)")

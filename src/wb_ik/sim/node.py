@@ -97,8 +97,8 @@ class SimNode(CountingNode):
         self.create_subscription(WrenchStamped, TOPIC_PUSH, self._on_push, QOS_STREAM)
         if use_timer:
             self.create_timer(self.publish_period, lambda: self.advance(self.publish_period))
-        self.get_logger().info(f"{robot_name} at {physics_rate:.0f} Hz, publishing at {1 / self.publish_period:.0f} Hz, "
-                               f"plan source {self.plan_source}")
+        self.get_logger().info(f"{robot_name} at {physics_rate:.0f} Hz, publishing at "
+                               f"{1 / self.publish_period:.0f} Hz, plan source {self.plan_source}")
 
     @property
     def time_s(self) -> float:

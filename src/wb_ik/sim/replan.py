@@ -4,8 +4,6 @@ offline, and the LPG's receding horizon re-planning from the measured state
 
 from __future__ import annotations
 
-import numpy as np
-
 from centroidal_lpg.contacts import ContactSequence
 from centroidal_lpg.exceptions import SolverError
 from centroidal_lpg.mpc import RecedingHorizon

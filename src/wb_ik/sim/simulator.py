@@ -17,7 +17,7 @@ import pinocchio as pin
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import GRAVITY, CentroidalState
 
-from .model import MujocoRobot, SimSettings, build_mujoco_robot
+from .model import SimSettings, build_mujoco_robot
 
 
 @dataclass(frozen=True)
