@@ -43,6 +43,18 @@ from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_
 SOURCE = "ik"
 
 
+def propagated(reference: CentroidalState, tau: float) -> CentroidalState:
+    """``reference`` moved ``tau`` [s] ahead with constant CoM acceleration and
+    momentum rate (for IK sub-steps between two references)."""
+    if tau == 0.0:
+        return reference
+    return CentroidalState(reference.time + tau,
+                           reference.com + reference.com_velocity * tau + 0.5 * reference.com_acceleration * tau**2,
+                           reference.com_velocity + reference.com_acceleration * tau, reference.com_acceleration,
+                           reference.angular_momentum + reference.angular_momentum_rate * tau,
+                           reference.angular_momentum_rate, reference.contact_forces)
+
+
 class IkNode(CountingNode):
     """Second-order whole-body IK tracking the centroidal reference.
 
@@ -51,6 +63,9 @@ class IkNode(CountingNode):
         ik_config (str): YAML file of IkSettings ('' = wb_ik's default).
         rate (float): Expected reference rate [Hz]: the first step integrates
             over 1 / rate, later ones over the last gap between references.
+        max_step (float): Longest IK integration step [s] (default 0.005):
+            a longer gap is split into sub-steps that track the reference
+            propagated with its CoM acceleration.
         world_frame (str): Frame of the outputs [world].
     """
 
@@ -59,6 +74,7 @@ class IkNode(CountingNode):
         robot_name = str(self.declare_parameter("robot", "talos").value)
         config = str(self.declare_parameter("ik_config", "").value)
         self.rate = float(self.declare_parameter("rate", 100.0).value)
+        self.max_step = float(self.declare_parameter("max_step", 0.005).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         self.settings = IkSettings.from_yaml(config) if config else IkSettings.from_yaml()
         self._set_robot(robot_name)  # before the publishers: their appearance means "ready"
@@ -119,11 +135,21 @@ class IkNode(CountingNode):
         # The IK holds the state at this reference's time; step() returns the
         # acceleration now and integrates to the next reference (assumed one gap ahead).
         q, v = self.ik.q.copy(), self.ik.v.copy()
+        dt = dt if dt > 0 else 1.0 / self.rate
+        substeps = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        h = dt / substeps
+        a, ok, why = np.zeros(len(v)), True, ""
         try:
-            step = self.ik.step(reference.time, reference, self.sequence, dt if dt > 0 else 1.0 / self.rate)
-            ok, a, why = bool(step.ok) and bool(np.all(np.isfinite(step.a))), np.asarray(step.a), step.status
+            for k in range(substeps):
+                step = self.ik.step(reference.time + k * h, propagated(reference, k * h), self.sequence, h)
+                ok = bool(step.ok) and bool(np.all(np.isfinite(step.a)))
+                if k == 0:
+                    a = np.asarray(step.a)
+                if not ok:
+                    why = f"{step.status} (sub-step {k + 1}/{substeps})"
+                    break
         except IkError as error:
-            ok, a, why = False, np.zeros(len(v)), str(error)
+            ok, why = False, str(error)
         self.steps += 1
         if not ok:
             self.failures += 1

@@ -31,7 +31,7 @@ from lpg_msgs.msg import SolverStatus
 
 from ..contacts import ContactSequence
 from ..exceptions import LpgError
-from ..mpc import RecedingHorizon
+from ..mpc import RecedingHorizon, state_vector, tail
 from ..ocp import OcpSettings
 from ..robot import RobotModel, load_robot
 from ..trajectory import CentroidalTrajectory
@@ -41,23 +41,6 @@ from .conversions import (contact_points_world, sequence_from_msg, state_from_ms
                           state_to_msg, trajectory_to_msg)
 
 SOURCE = "lpg"
-
-
-def shifted(trajectory: CentroidalTrajectory, time_s: float) -> CentroidalTrajectory:
-    """The part of ``trajectory`` from ``time_s`` [s] on, its first knot the
-    state at ``time_s`` (held at the last knot after the end)."""
-    first = trajectory.state_at(time_s)
-    keep = trajectory.times > first.time + 1e-9
-    forces = {name: np.concatenate([first.contact_forces[name][None], f[keep]])
-              for name, f in trajectory.contact_forces.items()}
-    return CentroidalTrajectory(
-        np.concatenate([[first.time], trajectory.times[keep]]),
-        np.concatenate([first.com[None], trajectory.com[keep]]),
-        np.concatenate([first.com_velocity[None], trajectory.com_velocity[keep]]),
-        np.concatenate([first.com_acceleration[None], trajectory.com_acceleration[keep]]),
-        np.concatenate([first.angular_momentum[None], trajectory.angular_momentum[keep]]),
-        np.concatenate([first.angular_momentum_rate[None], trajectory.angular_momentum_rate[keep]]),
-        forces, trajectory.mass, trajectory.plan_id)
 
 
 @dataclass
@@ -175,12 +158,13 @@ class LpgNode(CountingNode):
             self._pending = None
             measured = self._measured
         sequence, start_s = pending
-        x0 = None
+        state = None
         if measured is not None:
-            x0 = state_from_msg(measured, start_s)
+            state = state_from_msg(measured, start_s)
         elif self.active is not None and self.active.last is not None:
-            x0 = self.active.last.state_at(time_s - self.active.start_s)
+            state = self.active.last.state_at(time_s - self.active.start_s)
         self.robot = load_robot(sequence.robot)
+        x0 = None if state is None else state_vector(state, self.robot.mass)
         self._mpc(sequence.robot).set_sequence(sequence, x0=x0)
         self.active = ActivePlan(sequence, start_s)
         self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
@@ -205,23 +189,20 @@ class LpgNode(CountingNode):
                 measured = state_from_msg(latest, active.start_s)
         message, ok, fallback = "", False, False
         iterations, solve_time_s, cost, max_gap = 0, 0.0, 0.0, 0.0
+        horizon: CentroidalTrajectory | None = None
         try:
             result = self._mpc(sequence.robot).step(plan_time, measured_state=measured)
             iterations, solve_time_s = int(result.iterations), float(result.solve_time_s)
-            cost, max_gap = float(getattr(result, "cost", 0.0)), float(getattr(result, "max_gap", 0.0))
-            ok = bool(result.ok) and not result.fallback and result.trajectory.is_finite()
-            message = result.message
-            horizon = result.trajectory if result.trajectory.is_finite() else None
-            fallback = bool(result.fallback)
+            cost, max_gap, message = float(result.cost), float(result.max_gap), result.message
+            if result.trajectory is not None and result.trajectory.is_finite():
+                horizon = result.trajectory
+                ok, fallback = bool(result.ok) and not result.fallback, bool(result.fallback)
         except Exception as error:  # noqa: BLE001  (any solver failure becomes a fallback, never a dead node)
-            horizon, message = None, f"solver raised: {error!r}"
+            message = f"solver raised: {error!r}"
             if not isinstance(error, LpgError):
                 self.get_logger().error(traceback.format_exc())
-        if not ok and not fallback:
-            fallback = True
-            horizon = None
         if horizon is None and active.last is not None:
-            horizon = shifted(active.last, plan_time)
+            horizon, fallback = tail(active.last, plan_time), True  # the previous plan, shifted
         if ok:
             active.last = horizon
         period = 1.0 / self.rate
