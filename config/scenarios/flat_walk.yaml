@@ -14,3 +14,5 @@ steps:
   - {effector: right_sole, xyz: [0.45, -0.085, 0.0]}
   - {effector: left_sole, xyz: [0.60, 0.085, 0.0]}
   - {effector: right_sole, xyz: [0.60, -0.085, 0.0]}
+terrain:
+  - {xyz: [0.3, 0.0, -0.025], size: [1.4, 1.0, 0.05]}

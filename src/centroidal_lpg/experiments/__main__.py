@@ -1,0 +1,166 @@
+"""Command line: the paper's experiments (Sec. VI).
+
+    python -m centroidal_lpg.experiments scenarios       # write config/scenarios/exp*.yaml, quadruped_walk.yaml
+    python -m centroidal_lpg.experiments table1 [--quick]
+    python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2]
+    python -m centroidal_lpg.experiments summarize        # debris.json from the records so far
+    python -m centroidal_lpg.experiments figures [--quick]
+    python -m centroidal_lpg.experiments paper [--quick]  # all of the above + README.md
+
+Full runs write into tests/benchmarks/results/paper/ (debris.json into
+tests/benchmarks/results/); ``--quick`` runs write into
+tests/benchmarks/results/paper/quick/ so they never replace the full results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+RESULTS = Path("tests/benchmarks/results")
+PAPER = RESULTS / "paper"
+
+
+def _out(args: argparse.Namespace) -> Path:
+    out = args.out or (PAPER / "quick" if args.quick else PAPER)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _debris_json(args: argparse.Namespace, out: Path) -> Path:
+    """The full run's summary is tests/benchmarks/results/debris.json; others stay in their folder."""
+    return RESULTS / "debris.json" if out == PAPER else out / "debris.json"
+
+
+def _machine() -> dict:
+    import platform
+
+    return {"cpu_count": os.cpu_count(), "load_average": list(os.getloadavg()), "python": platform.python_version()}
+
+
+def run_table1(args: argparse.Namespace, out: Path):
+    from ..robot import load_robot
+    from .timing import table1
+
+    cells = table1(load_robot("talos"), repeats=1 if args.quick else 3)
+    rows = [c.row for c in cells]
+    (out / "table1.json").write_text(json.dumps({"machine": _machine(), "rows": rows}, indent=2))
+    from .report import table1_markdown
+
+    print(table1_markdown(rows))
+    return cells
+
+
+def run_table2(args: argparse.Namespace, out: Path) -> dict:
+    from .debris_run import DebrisConfig, read_records, run_debris, summarize
+
+    count = args.n or (50 if args.quick else 1000)
+    records_path = out / "debris_records.jsonl"
+    start = time.perf_counter()
+    run_debris(count, records_path, DebrisConfig(with_ik=not args.no_ik), workers=args.workers,
+               resume=not args.no_resume)
+    print(f"debris: {time.perf_counter() - start:.0f} s")
+    return write_summary(args, out, count, read_records(records_path))
+
+
+def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict]) -> dict:
+    from .debris_run import summarize
+    from .report import table2_markdown
+
+    summary = summarize(records, requested)
+    per_set = {s: summary[s]["CWC"]["n"] for s in ("simple", "difficult")}
+    summary["_meta"] = {"requested_per_set": requested, "n_per_set": per_set, "machine": _machine(),
+                        "records": str(out / "debris_records.jsonl"),
+                        "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
+                        + (f" --n {requested}" if args.n else "")}
+    path = _debris_json(args, out)
+    path.write_text(json.dumps(summary, indent=2))
+    print(table2_markdown(summary))
+    print(f"wrote {path}")
+    return summary
+
+
+def run_figures(args: argparse.Namespace, out: Path, cells=None) -> None:
+    from ..robot import load_robot
+    from ..scenario import load_scenario
+    from .figures import plot_fig9, plot_fig10, plot_fig11
+    from .timing import scaling, solve_scenario
+
+    robot = load_robot("talos")
+    solved = {(c.experiment, c.control): c.solution for c in cells or []}
+    forces = solved.get(("exp1_long_steps", "forces")) or solve_scenario(robot, "exp1_long_steps", "forces").solution
+    wrench = solved.get(("exp1_long_steps", "wrench")) or solve_scenario(robot, "exp1_long_steps", "wrench").solution
+    print(plot_fig9(forces, wrench, out / "fig9_forces_vs_wrench.png"))
+    rows = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 9, 15, 21, 31, 41])
+    (out / "fig10_scaling.json").write_text(json.dumps({"machine": _machine(), "rows": rows}, indent=2))
+    print(plot_fig10(rows, out / "fig10_time_per_iteration.png"))
+    with_term = solved.get(("exp2_stairs", "wrench")) or solve_scenario(robot, "exp2_stairs", "wrench").solution
+    without_term = solve_scenario(robot, "exp2_stairs", "wrench", weight_proxy=0.0).solution
+    (out / "fig11_solves.json").write_text(json.dumps(
+        {"with_log_pdf": {"converged": with_term.converged, "cost_terms": with_term.cost_terms},
+         "without_log_pdf": {"converged": without_term.converged, "cost_terms": without_term.cost_terms}}, indent=2))
+    print(plot_fig11(robot, load_scenario("exp2_stairs").sequence, with_term, without_term,
+                     out / "fig11_com_in_foot_frame.png"))
+
+
+def run_paper(args: argparse.Namespace) -> None:
+    from .debris_run import read_records
+    from .report import load_json, write_readme
+
+    out = _out(args)
+    cells = run_table1(args, out)
+    if args.skip_debris:
+        requested = args.n or (50 if args.quick else 1000)
+        debris = write_summary(args, out, requested, read_records(out / "debris_records.jsonl"))
+    else:
+        debris = run_table2(args, out)
+    run_figures(args, out, cells)
+    notes = [f"Run: `python -m centroidal_lpg.experiments paper{' --quick' if args.quick else ''}` "
+             f"on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average "
+             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."]
+    print(write_readme(out, [c.row for c in cells], debris or load_json(_debris_json(args, out)), notes))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.experiments", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "figures", "paper"])
+    parser.add_argument("--quick", action="store_true", help="reduced run (50 debris per set, fewer repeats)")
+    parser.add_argument("--n", type=int, default=None, help="debris scenarios per set (default 1000, quick 50)")
+    parser.add_argument("--workers", type=int, default=2, help="debris processes")
+    parser.add_argument("--no-ik", action="store_true", help="debris: centroidal only")
+    parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
+    parser.add_argument("--skip-debris", action="store_true", help="paper: summarize the debris records so far")
+    parser.add_argument("--out", type=Path, default=None, help="output folder")
+    args = parser.parse_args(argv)
+    if args.command == "scenarios":
+        from .scenarios import write_scenarios
+
+        for path in write_scenarios():
+            print(path)
+        return 0
+    out = _out(args)
+    if args.command == "table1":
+        run_table1(args, out)
+    elif args.command == "table2":
+        run_table2(args, out)
+    elif args.command == "summarize":
+        from .debris_run import read_records
+
+        write_summary(args, out, args.n or (50 if args.quick else 1000), read_records(out / "debris_records.jsonl"))
+    elif args.command == "figures":
+        run_figures(args, out)
+    else:
+        run_paper(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

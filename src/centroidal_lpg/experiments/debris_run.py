@@ -1,0 +1,273 @@
+"""Table II: the debris benchmark (paper Sec. VI-F).
+
+Every scenario of each set is solved with three formulations (FWC: point
+forces in Lorentz cones; CWC: the quadratic centroidal wrench cone; LWC:
+the double-description linear cone); each converged, dynamically consistent
+solution is then tracked by the whole-body IK. Records are appended to a
+JSON-lines file as they finish, so an interrupted run keeps its results and
+:func:`summarize` can aggregate any prefix of them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from .debris import RANGES, DebrisTiming, debris_scenario
+
+FORMULATIONS = ("FWC", "CWC", "LWC")
+LINEAR_CONE_ROWS = 320
+"""Facet rows of the LWC OCP; a phase with more facets is counted as the
+failure ``lwc_too_large`` (the paper counts double-description failures too)."""
+
+
+@dataclass(frozen=True)
+class DebrisConfig:
+    """What one debris run solves.
+
+    Attributes:
+        friction: Friction coefficient of the stones (None: the robot's).
+            The paper does not give it; with TALOS' 0.3 no stone tilted
+            more than atan(0.3) = 0.29 rad could hold the robot at rest, so
+            most debris would be infeasible whatever the formulation.
+        tolerance: Solver tolerance. Feasibility is checked independently
+            (:func:`check_consistency`); on tilted stones fatrop stalls with
+            a dual infeasibility of ~1e-3-1e-2 at a feasible point, so the
+            default 1e-6 would count those as failures.
+        timing: Phase durations of every crossing.
+        intervals_per_second: OCP shooting intervals per second of motion.
+        ik_dt: Control period of the whole-body IK [s].
+        with_ik: Run the IK on each successful centroidal solution.
+        stones: Stepping stones per crossing (the paper's 12; fewer for tests).
+    """
+
+    friction: float | None = 0.7
+    tolerance: float = 1e-3
+    timing: DebrisTiming = DebrisTiming()
+    intervals_per_second: float = 10.0
+    ik_dt: float = 0.005
+    with_ik: bool = True
+    stones: int = 12
+
+
+def formulation_settings(name: str, tolerance: float = 1e-6):
+    """OcpSettings of a formulation (FWC, CWC or LWC)."""
+    from ..ocp import OcpSettings
+
+    if name == "FWC":
+        return OcpSettings(control="forces", tolerance=tolerance)
+    if name == "CWC":
+        return OcpSettings(control="wrench", tolerance=tolerance)
+    return OcpSettings(control="wrench", wrench_cone="linear", linear_cone_rows=LINEAR_CONE_ROWS, tolerance=tolerance)
+
+
+def intervals_for(duration: float, phases: int, per_second: float) -> int:
+    """Shooting intervals for a sequence of ``duration`` [s] + 0.2 s at rest (>= 2 per phase)."""
+    return max(int(round(per_second * (duration + 0.2))), 2 * phases + 2)
+
+
+def ik_failure_kinds(message: str) -> list[str]:
+    """Failure kinds named in a FeasibilityReport message."""
+    keys = (("QP", "ik_qp_failed"), ("CoM RMS", "ik_com_tracking"), ("drift", "ik_contact_drift"),
+            ("touch-down", "ik_touchdown"), ("limit violations", "ik_joint_limits"), ("torque", "ik_torque"))
+    kinds = [kind for key, kind in keys if key in message]
+    return kinds or ["ik_other"]
+
+
+class DebrisWorker:
+    """Builds the OCPs and the IK once, then runs scenarios (one process each)."""
+
+    def __init__(self, config: DebrisConfig) -> None:
+        from ..robot import load_robot
+
+        self.config = config
+        self.robot = load_robot("talos")
+        self._ocps: dict[tuple[str, int], Any] = {}
+        self._ik = None
+
+    def ocp(self, formulation: str, intervals: int):
+        """The OCP of a formulation and size, built on first use."""
+        from ..ocp import CentroidalOcp
+
+        key = (formulation, intervals)
+        if key not in self._ocps:
+            self._ocps[key] = CentroidalOcp(self.robot, formulation_settings(formulation, self.config.tolerance),
+                                            intervals)
+        return self._ocps[key]
+
+    def ik(self):
+        """The whole-body IK, built on first use."""
+        if self._ik is None:
+            from wb_ik import IkSettings, WholeBodyIk
+
+            self._ik = WholeBodyIk(self.robot, IkSettings.from_yaml())
+        return self._ik
+
+    def run(self, set_name: str, seed: int) -> dict[str, Any]:
+        """One scenario through every formulation; never raises."""
+        from ..exceptions import PlanError
+        from .consistency import check_consistency
+
+        record: dict[str, Any] = {"set": set_name, "seed": seed, "results": {}}
+        try:
+            sequence = debris_scenario(set_name, seed, self.config.timing, self.config.friction,
+                                       self.config.stones).sequence
+        except PlanError as error:
+            record["results"] = {f: {"reason": f"plan_{error.reason}"} for f in FORMULATIONS}
+            return record
+        intervals = intervals_for(sequence.duration, len(sequence.phases), self.config.intervals_per_second)
+        for formulation in FORMULATIONS:
+            result: dict[str, Any] = {"ocp_success": False, "ik_success": False}
+            try:
+                ocp = self.ocp(formulation, intervals)
+                solution = ocp.solve(sequence)
+                result.update(converged=solution.converged, status=solution.status,
+                              iterations=solution.iterations, solve_s=solution.solve_time_s)
+                if not solution.converged:
+                    result["reason"] = f"ocp_{solution.status}"
+                else:
+                    check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+                    result.update(missing_nodes=check.missing_nodes, cone_violation=check.cone_violation,
+                                  force_residual=check.force_residual, torque_residual=check.torque_residual)
+                    result["ocp_success"] = check.consistent
+                    if not check.consistent:
+                        result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
+                if result["ocp_success"] and self.config.with_ik:
+                    start = time.perf_counter()
+                    report = self.ik().track(sequence, solution.trajectory, dt=self.config.ik_dt).report
+                    result.update(ik_s=time.perf_counter() - start, ik_message=report.message,
+                                  ik_com_rms_m=report.com_rms_m, ik_limit_violations=report.limit_violations)
+                    kinds = [] if report.success else ik_failure_kinds(report.message)
+                    # Issue 7's criterion: tracking within the IK's tolerances, no QP failure and
+                    # no joint-limit violation; torques over the effort limits are counted apart.
+                    result["ik_torque_over_limit"] = "ik_torque" in kinds
+                    result["ik_torque_ratio_max"] = report.torque_ratio_max
+                    result["ik_reasons"] = [kind for kind in kinds if kind != "ik_torque"]
+                    result["ik_success"] = not result["ik_reasons"] and report.limit_violations == 0
+                    if report.limit_violations and "ik_joint_limits" not in result["ik_reasons"]:
+                        result["ik_reasons"].append("ik_joint_limits")
+            except PlanError as error:
+                result["reason"] = error.reason
+            except Exception as error:  # a scenario must never stop the benchmark
+                result["reason"] = f"exception_{type(error).__name__}"
+                result["traceback"] = traceback.format_exc(limit=3)
+            record["results"][formulation] = result
+        return record
+
+
+_WORKER: DebrisWorker | None = None
+
+
+def _init_worker(config: DebrisConfig) -> None:
+    global _WORKER
+    _WORKER = DebrisWorker(config)
+
+
+def _run_item(item: tuple[str, int]) -> dict[str, Any]:
+    return _WORKER.run(*item)
+
+
+def work_items(count: int, sets: Iterable[str] = tuple(RANGES), first_seed: int = 0) -> list[tuple[str, int]]:
+    """(set, seed) pairs, the sets interleaved so any prefix is balanced."""
+    return [(s, seed) for seed in range(first_seed, first_seed + count) for s in sets]
+
+
+def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConfig(), workers: int = 2,
+               sets: Iterable[str] = tuple(RANGES), resume: bool = True, progress: bool = True) -> list[dict]:
+    """Run ``count`` scenarios per set and append their records to ``records_path``.
+
+    Args:
+        count: Scenarios per set (seeds 0 .. count - 1).
+        records_path: JSON-lines file, one record per scenario.
+        config: What to solve.
+        workers: Processes (each builds its OCPs once).
+        sets: Debris sets to run.
+        resume: Skip (set, seed) pairs already in ``records_path``.
+        progress: Show a tqdm bar.
+
+    Returns:
+        Every record of the requested items (old and new).
+    """
+    from tqdm import tqdm
+
+    records_path = Path(records_path)
+    records_path.parent.mkdir(parents=True, exist_ok=True)
+    items = work_items(count, sets)
+    done = {(r["set"], r["seed"]): r for r in read_records(records_path)} if resume else {}
+    if not resume:
+        records_path.write_text("")
+    todo = [item for item in items if item not in done]
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with records_path.open("a") as sink, get_context("spawn").Pool(workers, _init_worker, (config,)) as pool:
+        bar = tqdm(total=len(todo), desc="debris", unit="scenario", disable=not progress)
+        for record in pool.imap_unordered(_run_item, todo):
+            sink.write(json.dumps(record) + "\n")
+            sink.flush()
+            done[(record["set"], record["seed"])] = record
+            bar.update(1)
+        bar.close()
+    return [done[item] for item in items if item in done]
+
+
+def read_records(path: Path) -> list[dict]:
+    """Records of a JSON-lines file (a truncated last line is ignored)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    records = []
+    for line in path.read_text().splitlines():
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return records
+
+
+def summarize(records: list[dict], requested: int | None = None) -> dict[str, Any]:
+    """debris.json: per set and formulation, n, success rates, failure counts, solve times.
+
+    Args:
+        records: Scenario records (one per set and seed).
+        requested: Scenarios per set that were asked for (reported beside n).
+    """
+    summary: dict[str, Any] = {}
+    for set_name in RANGES:
+        rows = [r for r in records if r["set"] == set_name]
+        per_set: dict[str, Any] = {"range_low": RANGES[set_name][0].tolist(),
+                                   "range_high": RANGES[set_name][1].tolist()}
+        for formulation in FORMULATIONS:
+            results = [r["results"][formulation] for r in rows if formulation in r["results"]]
+            n = len(results)
+            failures: dict[str, int] = {}
+            for result in results:
+                if "reason" in result:
+                    failures[result["reason"]] = failures.get(result["reason"], 0) + 1
+                for kind in result.get("ik_reasons", []):
+                    failures[kind] = failures.get(kind, 0) + 1
+            solve = np.array([r["solve_s"] for r in results if "solve_s" in r])
+            ocp_ok = sum(bool(r.get("ocp_success")) for r in results)
+            torque_over = sum(bool(r.get("ik_torque_over_limit")) for r in results)
+            ik_ok = sum(bool(r.get("ik_success")) for r in results)
+            per_set[formulation] = {
+                "n": n, "requested": requested,
+                "ocp_success": ocp_ok / n if n else None,
+                "ik_success": ik_ok / n if n else None,
+                "ik_success_given_ocp": ik_ok / ocp_ok if ocp_ok else None,
+                "failures": dict(sorted(failures.items())),
+                "ik_torque_over_limit": torque_over,
+                "solve_s": {"median": float(np.median(solve)) if len(solve) else None,
+                            "p90": float(np.percentile(solve, 90)) if len(solve) else None},
+                "iterations_median": float(np.median([r["iterations"] for r in results if "iterations" in r]))
+                if any("iterations" in r for r in results) else None,
+            }
+        summary[set_name] = per_set
+    return summary

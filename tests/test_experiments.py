@@ -1,0 +1,175 @@
+"""Experiment scenarios and the debris generator (fast: no OCP)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from centroidal_lpg.experiments.debris import FOOT_Y, RANGES, STONE_COUNT, debris_dict, debris_scenario, sample_offsets
+from centroidal_lpg.experiments.debris_run import FORMULATIONS, ik_failure_kinds, summarize, work_items
+from centroidal_lpg.experiments.scenarios import BUILDERS
+from centroidal_lpg.scenario import load_scenario, scenario_from_dict, scenario_path
+
+SCENARIOS = ["flat_walk", *BUILDERS]
+
+
+def _placements(sequence, effector):
+    """Distinct placements of an effector, in order."""
+    seen = []
+    for phase in sequence.phases:
+        patch = phase.contact(effector)
+        if patch is not None and (not seen or not np.allclose(seen[-1].position_world, patch.position_world)):
+            seen.append(patch)
+    return seen
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_scenario_loads_and_validates(name):
+    scenario = load_scenario(name)
+    assert scenario.sequence.duration > 0
+    assert all(phase.contacts for phase in scenario.sequence.phases)
+    assert scenario.terrain, "every experiment shows its terrain"
+
+
+@pytest.mark.parametrize("name", list(BUILDERS))
+def test_yaml_matches_builder(name):
+    """The committed YAML is what the builder writes (regenerate with `... experiments scenarios`)."""
+    assert yaml.safe_load(scenario_path(name).read_text()) == yaml.safe_load(yaml.safe_dump(BUILDERS[name]()))
+
+
+def test_exp1_long_steps_strides_and_duration():
+    sequence = load_scenario("exp1_long_steps").sequence
+    assert sequence.duration == pytest.approx(8.0)
+    strides = [np.linalg.norm(b.position_world - a.position_world)
+               for eff in ("left_sole", "right_sole") for a, b in zip(_placements(sequence, eff), _placements(sequence, eff)[1:])]
+    assert max(strides) == pytest.approx(0.9)
+    first, last = sequence.phases[0], sequence.phases[-1]
+    assert len(first.contacts) == len(last.contacts) == 2  # rest to rest on both feet
+
+
+def test_exp2_stairs_geometry_and_timing():
+    sequence = load_scenario("exp2_stairs").sequence
+    heights = [p.position_world[2] for p in _placements(sequence, "right_sole")]
+    assert np.allclose(np.diff(heights), 0.10) and len(heights) == 7
+    inner = sequence.phases[1:-1]
+    assert {round(p.duration, 6) for p in inner if len(p.contacts) == 1} == {1.4}
+    assert {round(p.duration, 6) for p in inner if len(p.contacts) == 2} == {0.2}
+    assert sequence.duration == pytest.approx(24.0)
+
+
+def test_exp3_handrail_supports_and_reach():
+    sequence = load_scenario("exp3_handrail").sequence
+    inner = sequence.phases[1:-1]
+    assert {round(p.duration, 6) for p in inner if len(p.contacts) == 2} == {1.8}
+    assert {round(p.duration, 6) for p in inner if len(p.contacts) == 3} == {0.4}
+    assert any(set(p.effectors) == {"left_sole", "right_gripper"} for p in inner)
+    for phase in sequence.phases:
+        grip = phase.contact("right_gripper")
+        if grip is None:
+            continue
+        feet = [c.position_world for c in phase.contacts if c.effector != "right_gripper"]
+        centre = np.mean(feet, axis=0)
+        assert abs(grip.position_world[1] - centre[1]) < 0.6
+        assert 0.6 < grip.position_world[2] - min(f[2] for f in feet) < 1.1
+        assert grip.normal_world[2] > 0.9 and grip.normal_world[1] > 0.0  # up-ish, inward (rail on the right)
+    heights = [p.position_world[2] for p in _placements(sequence, "left_sole")]
+    assert np.allclose(np.diff(heights), 0.15) and len(heights) == 5
+
+
+def test_quadruped_walk_is_solo12_on_uneven_ground():
+    sequence = load_scenario("quadruped_walk").sequence
+    assert sequence.robot == "solo12"
+    heights = {round(float(c.position_world[2]), 6) for p in sequence.phases for c in p.contacts}
+    assert len(heights) > 2
+
+
+@pytest.mark.parametrize("set_name", list(RANGES))
+def test_debris_offsets_respect_ranges(set_name):
+    low, high = RANGES[set_name]
+    offsets = sample_offsets(np.random.default_rng(0), set_name, 2000)
+    assert np.all(offsets >= low) and np.all(offsets <= high)
+    span = high - low
+    assert np.all(offsets.min(axis=0) < low + 0.02 * span) and np.all(offsets.max(axis=0) > high - 0.02 * span)
+
+
+@pytest.mark.parametrize("set_name", list(RANGES))
+def test_debris_placements_follow_offsets(set_name):
+    low, high = RANGES[set_name]
+    for seed in range(20):
+        sequence = debris_scenario(set_name, seed).sequence
+        right, left = _placements(sequence, "right_sole"), _placements(sequence, "left_sole")
+        stones = [p for pair in zip(right[1:], left[1:]) for p in pair]  # alternating, right first
+        assert len(stones) == STONE_COUNT
+        previous = [left[0], *stones[:-1]]
+        for index, (stone, before) in enumerate(zip(stones, previous)):
+            delta = stone.position_world - before.position_world
+            side = -1.0 if index % 2 == 0 else 1.0
+            assert low[1] - 1e-9 <= delta[1] - side * 2 * FOOT_Y <= high[1] + 1e-9
+            assert low[2] - 1e-9 <= delta[2] <= high[2] + 1e-9
+            roll = np.arctan2(stone.rotation_world[2, 1], stone.rotation_world[2, 2])
+            pitch = -np.arcsin(stone.rotation_world[2, 0])
+            assert low[3] - 1e-9 <= roll <= high[3] + 1e-9 and low[4] - 1e-9 <= pitch <= high[4] + 1e-9
+        # every foot's stride (x) lies in the set's range
+        for placements in (right, left):
+            strides = np.diff([p.position_world[0] for p in placements])[:-1] if placements is left else \
+                np.diff([p.position_world[0] for p in placements])
+            assert np.all(strides[1:] >= low[0] - 1e-9) and np.all(strides[1:] <= high[0] + 1e-9)
+
+
+def test_debris_is_seeded_and_reproducible():
+    a, b = debris_scenario("simple", 7).sequence, debris_scenario("simple", 7).sequence
+    c = debris_scenario("simple", 8).sequence
+    d = debris_scenario("difficult", 7).sequence
+    positions = lambda s: np.array([c.position_world for p in s.phases for c in p.contacts])  # noqa: E731
+    assert np.array_equal(positions(a), positions(b))
+    assert not np.allclose(positions(a)[-1], positions(c)[-1])
+    assert not np.allclose(positions(a)[-1], positions(d)[-1])
+    assert np.allclose(positions(debris_scenario("simple", 7, stones=3).sequence)[:5], positions(a)[:5])
+
+
+def test_debris_dict_round_trips_through_yaml():
+    offsets = sample_offsets(np.random.default_rng(3), "difficult")
+    data = debris_dict(offsets)
+    again = scenario_from_dict(yaml.safe_load(yaml.safe_dump(data)))
+    assert len(again.terrain) == STONE_COUNT + 1
+    top_faces = [box.center_world + box.rotation_world @ np.array([0, 0, box.size[2] / 2]) for box in again.terrain[:-1]]
+    soles = [s["xyz"] for s in data["steps"]]
+    assert np.allclose(top_faces, soles, atol=1e-5)  # each sole sits on its stone's top face
+
+
+def test_work_items_interleave_sets():
+    items = work_items(3)
+    assert items[:2] == [("simple", 0), ("difficult", 0)] and len(items) == 6
+
+
+def test_summarize_schema_and_counts():
+    records = [
+        {"set": "simple", "seed": 0, "results": {
+            "FWC": {"ocp_success": True, "ik_success": True, "solve_s": 1.0, "iterations": 10},
+            "CWC": {"ocp_success": True, "ik_success": False, "ik_reasons": ["ik_torque"], "solve_s": 2.0,
+                    "iterations": 12},
+            "LWC": {"ocp_success": False, "ik_success": False, "reason": "lwc_too_large"}}},
+        {"set": "simple", "seed": 1, "results": {
+            "FWC": {"ocp_success": False, "ik_success": False, "reason": "ocp_1", "solve_s": 3.0, "iterations": 200},
+            "CWC": {"ocp_success": True, "ik_success": True, "solve_s": 4.0, "iterations": 14},
+            "LWC": {"ocp_success": True, "ik_success": True, "solve_s": 5.0, "iterations": 20}}}]
+    summary = summarize(records, requested=2)
+    for set_name in ("simple", "difficult"):
+        for formulation in FORMULATIONS:
+            entry = summary[set_name][formulation]
+            assert {"n", "ocp_success", "ik_success", "failures", "solve_s"} <= set(entry)
+            assert set(entry["solve_s"]) == {"median", "p90"}
+    assert summary["difficult"]["CWC"]["n"] == 0
+    cwc = summary["simple"]["CWC"]
+    assert cwc["n"] == 2 and cwc["ocp_success"] == 1.0 and cwc["ik_success"] == 0.5
+    assert cwc["failures"] == {"ik_torque": 1} and cwc["solve_s"]["median"] == pytest.approx(3.0)
+    assert summary["simple"]["LWC"]["failures"] == {"lwc_too_large": 1}
+    assert summary["simple"]["FWC"]["failures"] == {"ocp_1": 1}
+
+
+def test_ik_failure_kinds_from_messages():
+    assert ik_failure_kinds("3 QP steps failed; torque 1.20 x the effort limit of j at t = 1 s") == \
+        ["ik_qp_failed", "ik_torque"]
+    assert ik_failure_kinds("2 position and 0 velocity limit violations") == ["ik_joint_limits"]
+    assert ik_failure_kinds("something new") == ["ik_other"]
