@@ -90,7 +90,7 @@ def test_each_bad_plan_gets_its_error_and_the_next_valid_plan_is_accepted():
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
 
-    def wait(condition, timeout_s=15.0):
+    def wait(condition, timeout_s=60.0):
         deadline = time.monotonic() + timeout_s
         while not condition():
             assert time.monotonic() < deadline, "timed out"

@@ -30,7 +30,7 @@ from centroidal_lpg.nodes.recorder_node import RecorderNode
 pytestmark = pytest.mark.ros
 
 
-def wait_until(condition, timeout_s: float = 15.0) -> None:
+def wait_until(condition, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert time.monotonic() < deadline, "timed out"

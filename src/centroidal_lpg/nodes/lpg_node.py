@@ -43,6 +43,21 @@ from .conversions import (contact_points_world, sequence_from_msg, state_from_ms
 SOURCE = "lpg"
 
 
+def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> CentroidalTrajectory:
+    """The last knot of a trajectory that ended before ``time_s``, held over
+    [time_s, time_s + period_s] (a fallback past the end of the previous
+    plan: the published reference keeps the tick's time and stays
+    consistent, c'' and the forces coming from the same knot)."""
+    last = -1
+    return CentroidalTrajectory(
+        np.array([time_s, time_s + period_s]), np.repeat(trajectory.com[last:], 2, axis=0),
+        np.repeat(trajectory.com_velocity[last:], 2, axis=0), np.repeat(trajectory.com_acceleration[last:], 2, axis=0),
+        np.repeat(trajectory.angular_momentum[last:], 2, axis=0),
+        np.repeat(trajectory.angular_momentum_rate[last:], 2, axis=0),
+        {name: np.repeat(f[last:], 2, axis=0) for name, f in trajectory.contact_forces.items()},
+        trajectory.mass, trajectory.plan_id)
+
+
 @dataclass
 class ActivePlan:
     """The plan being executed.
@@ -205,6 +220,8 @@ class LpgNode(CountingNode):
             horizon, fallback = tail(active.last, plan_time), True  # the previous plan, shifted
         if ok:
             active.last = horizon
+        if horizon is not None and horizon.times[-1] < plan_time - 1e-9:
+            horizon = held(horizon, plan_time, 1.0 / self.rate)
         period = 1.0 / self.rate
         active.done = plan_time + period > sequence.duration + 1e-9
         level = SolverStatus.OK if ok else SolverStatus.ERROR
