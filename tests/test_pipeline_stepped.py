@@ -188,3 +188,37 @@ def test_two_stepped_runs_record_identical_references(tmp_path):
         runs.append([(t, m.com.x, m.com.y, m.com.z, m.com_acceleration.x, m.com_acceleration.z)
                      for t, m in read_messages(bag, ["/centroidal_reference"])["/centroidal_reference"]])
     assert len(runs[0]) == 8 and runs[0] == runs[1]
+
+
+@pytest.mark.slow
+def test_closed_loop_replans_from_the_newest_measured_state(tmp_path):
+    from centroidal_lpg.nodes.common import QOS_STREAM
+    from centroidal_lpg.nodes.conversions import time_to_msg
+
+    plan = tmp_path / "two_steps.yaml"
+    plan.write_text(SHORT_PLAN)
+    options = RunOptions(scenario=str(plan), rate=RATE, horizon=1.0, bag=str(tmp_path / "bag"),
+                         domain_id=domain_id_for(7), closed_loop=True)
+    with SteppedPipeline(options, with_ik=False) as pipeline:
+        pipeline.submit_scenario(str(plan))
+        first = pipeline.tick()
+        assert first.ok
+        reference = pipeline.lpg.active.last.state_at(0.1)
+        publisher = pipeline.runner.create_publisher(lpg_msgs.CentroidalState, "centroidal_state_measured",
+                                                     QOS_STREAM)
+        measured = lpg_msgs.CentroidalState(plan_id=first.plan_id)
+        measured.header.stamp = time_to_msg(0.1)
+        measured.com.x, measured.com.y, measured.com.z = (float(v) for v in reference.com + [0.0, 0.01, 0.0])
+        import time
+
+        deadline = time.monotonic() + 30
+        while pipeline.lpg._measured is None:  # newest measured state reaches the node
+            assert time.monotonic() < deadline
+            publisher.publish(measured)
+            time.sleep(0.05)
+        pipeline.tick()
+        bag = pipeline.close()
+    references = [m for _, m in read_messages(bag, ["/centroidal_reference"])["/centroidal_reference"]]
+    # the horizon starts from the measured state (1 cm to the left of the open-loop plan)
+    assert [references[1].com.x, references[1].com.y, references[1].com.z] == \
+        pytest.approx([measured.com.x, measured.com.y, measured.com.z], abs=1e-6)
