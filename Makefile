@@ -64,5 +64,15 @@ browser-deps:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
 	  || echo "browser-deps: chromium could not be installed (needs root and apt): the browser test will skip"; }
 
+# The paper's experiments (docs/experiments.md): Table I, Table II (debris; resumes from its
+# records), Fig. 2/3/5/6 (proxy), 8 (CWC), 9, 10, 11 and README.md into tests/benchmarks/results/paper/.
+# `make paper QUICK=1`: 50 debris per set, fewer samples, into tests/benchmarks/results/paper/quick/.
+PAPER_OUT := tests/benchmarks/results/paper$(if $(QUICK),/quick,)
+paper: setup
+	mkdir -p $(PAPER_OUT)
+	$(RUN) python -m proxy_learning figures --out $(PAPER_OUT) $(if $(QUICK),--joint-samples 200,)
+	$(RUN) python -m centroidal_lpg.cwc.figure --out $(PAPER_OUT)/fig8_cwc.png $(if $(QUICK),--boundary-samples 50 --volume-samples 200,)
+	$(RUN) python -m centroidal_lpg.experiments paper $(if $(QUICK),--quick,)
+
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

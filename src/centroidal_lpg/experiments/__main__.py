@@ -5,6 +5,7 @@
     python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2]
     python -m centroidal_lpg.experiments summarize        # debris.json from the records so far
     python -m centroidal_lpg.experiments figures [--quick]
+    python -m centroidal_lpg.experiments readme           # README.md from the saved results
     python -m centroidal_lpg.experiments paper [--quick]  # all of the above + README.md
 
 Full runs write into tests/benchmarks/results/paper/ (debris.json into
@@ -49,7 +50,7 @@ def run_table1(args: argparse.Namespace, out: Path):
     from ..robot import load_robot
     from .timing import table1
 
-    cells = table1(load_robot("talos"), repeats=1 if args.quick else 3)
+    cells = table1(load_robot("talos"), repeats=args.repeats or (1 if args.quick else 3))
     rows = [c.row for c in cells]
     (out / "table1.json").write_text(json.dumps({"machine": _machine(), "rows": rows}, indent=2))
     from .report import table1_markdown
@@ -98,7 +99,9 @@ def run_figures(args: argparse.Namespace, out: Path, cells=None) -> None:
     forces = solved.get(("exp1_long_steps", "forces")) or solve_scenario(robot, "exp1_long_steps", "forces").solution
     wrench = solved.get(("exp1_long_steps", "wrench")) or solve_scenario(robot, "exp1_long_steps", "wrench").solution
     print(plot_fig9(forces, wrench, out / "fig9_forces_vs_wrench.png"))
-    rows = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 9, 15, 21, 31, 41])
+    phases = [int(p) for p in args.phases.split(",")] if args.phases else \
+        ([3, 9, 21] if args.quick else [3, 5, 9, 15, 21, 31, 41])
+    rows = scaling(robot, phases)
     (out / "fig10_scaling.json").write_text(json.dumps({"machine": _machine(), "rows": rows}, indent=2))
     print(plot_fig10(rows, out / "fig10_time_per_iteration.png"))
     with_term = solved.get(("exp2_stairs", "wrench")) or solve_scenario(robot, "exp2_stairs", "wrench").solution
@@ -131,7 +134,7 @@ def run_paper(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.experiments", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "figures", "paper"])
+    parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "figures", "readme", "paper"])
     parser.add_argument("--quick", action="store_true", help="reduced run (50 debris per set, fewer repeats)")
     parser.add_argument("--n", type=int, default=None, help="debris scenarios per set (default 1000, quick 50)")
     parser.add_argument("--workers", type=int, default=2, help="debris processes")
@@ -139,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
     parser.add_argument("--skip-debris", action="store_true", help="paper: summarize the debris records so far")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument("--repeats", type=int, default=None, help="Table I: timed solves per cell (default 3, quick 1)")
+    parser.add_argument("--phases", default=None, help="Fig. 10: phase counts, e.g. 3,9,21,41")
     args = parser.parse_args(argv)
     if args.command == "scenarios":
         from .scenarios import write_scenarios
@@ -157,6 +162,13 @@ def main(argv: list[str] | None = None) -> int:
         write_summary(args, out, args.n or (50 if args.quick else 1000), read_records(out / "debris_records.jsonl"))
     elif args.command == "figures":
         run_figures(args, out)
+    elif args.command == "readme":
+        from .report import load_json, write_readme
+
+        table = load_json(out / "table1.json")
+        print(write_readme(out, table["rows"] if table else None, load_json(_debris_json(args, out)),
+                           [f"README regenerated from the saved results on "
+                            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}."]))
     else:
         run_paper(args)
     return 0

@@ -28,12 +28,12 @@ def _ms(value: float | None) -> str:
 
 def table1_markdown(rows: list[dict[str, Any]]) -> str:
     """Table I, ours beside the paper's."""
-    lines = ["| experiment | control | motion | total (ours / paper) | iterations (ours / paper) | "
+    lines = ["| experiment | control | tolerance | motion | total (ours / paper) | iterations (ours / paper) | "
              "per iteration (ours / paper) | per iteration per s of motion (ours / paper) | converged |",
-             "|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         p = r.get("paper", {})
-        lines.append(f"| {r['experiment']} | {r['control']} | {r['motion_s']:.1f} s (paper {p.get('motion_s', '–')} s) | "
+        lines.append(f"| {r['experiment']} | {r['control']} | {r.get('tolerance', 1e-6):g} | {r['motion_s']:.1f} s (paper {p.get('motion_s', '–')} s) | "
                      f"{r['total_s']:.2f} s / {p.get('total_s', '–')} s | {r['iterations']} / {p.get('iterations', '–')} | "
                      f"{_ms(r['per_iteration_s'])} / {_ms(p.get('per_iteration_s'))} | "
                      f"{r['per_iteration_per_motion_s'] * 1e3:.1f} ms / "

@@ -70,12 +70,28 @@ def solve_scenario(robot, name: str, control: str, repeats: int = 1, **settings:
     return TimedSolve(name, control, solution, row)
 
 
+RELAXED_TOLERANCE = 1e-3
+"""Tolerance of the second solve of a cell that did not converge at the
+default 1e-6: fatrop reaches a feasible point with a stalled objective, and
+only the dual infeasibility keeps decreasing slowly (docs/experiments.md)."""
+
+
 def table1(robot, repeats: int = 1, progress: bool = True) -> list[TimedSolve]:
-    """Every Table I cell: Exp. 1 (wrench, forces), Exp. 2 and Exp. 3 (wrench)."""
+    """Every Table I cell: Exp. 1 (wrench, forces), Exp. 2 and Exp. 3 (wrench),
+    with the default settings; a cell that does not converge is solved again
+    at ``RELAXED_TOLERANCE`` (an extra row with ``tolerance`` set)."""
     from tqdm import tqdm
 
-    return [solve_scenario(robot, name, control, repeats)
-            for name, control in tqdm(list(PAPER_TABLE1), desc="Table I", disable=not progress)]
+    cells = []
+    for name, control in tqdm(list(PAPER_TABLE1), desc="Table I", disable=not progress):
+        cell = solve_scenario(robot, name, control, repeats)
+        cell.row["tolerance"] = 1e-6
+        cells.append(cell)
+        if not cell.solution.converged:
+            relaxed = solve_scenario(robot, name, control, repeats, tolerance=RELAXED_TOLERANCE)
+            relaxed.row["tolerance"] = RELAXED_TOLERANCE
+            cells.append(relaxed)
+    return cells
 
 
 def flat_walk_sequence(steps: int, stride: float = 0.25) -> ContactSequence:
