@@ -162,12 +162,13 @@ def test_two_contact_cone_is_flat():
     (about mu x 0.1 m per newton of normal force), so the cone is flat along
     tau_z, 8 times thinner than along its widest axis; a gripper, far from the
     feet, thickens it."""
-    two = cone_of(talos_stance(2).contacts)
+    # mu = 0.3, the friction these bounds were set with (TALOS's default is now 0.5)
+    two = cone_of(talos_stance(2, friction=0.3).contacts)
     lengths, axes = semi_axes_in_wrench_space(two)
     assert lengths[0] / lengths[-1] < 0.15
     assert abs(axes[5, 0]) > 0.99  # the thin axis is the yaw torque
     assert lengths[0] < 0.15  # [N m / N]
-    three_lengths, _ = semi_axes_in_wrench_space(cone_of(talos_stance(3).contacts))
+    three_lengths, _ = semi_axes_in_wrench_space(cone_of(talos_stance(3, friction=0.3).contacts))
     assert three_lengths[0] > 1.2 * lengths[0]
 
 

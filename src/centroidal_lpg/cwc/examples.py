@@ -59,7 +59,7 @@ def talos_stance(contacts: int, friction: float | None = None) -> Stance:
 
     Args:
         contacts: 2 (feet), 3 (feet + left gripper) or 4 (feet + grippers).
-        friction: Friction coefficient (default: the robot's, 0.3).
+        friction: Friction coefficient (default: the robot's).
     """
     if contacts not in EFFECTORS_BY_CONTACTS:
         raise ValueError(f"contacts must be 2, 3 or 4, got {contacts}")
