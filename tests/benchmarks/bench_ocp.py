@@ -152,8 +152,9 @@ def collocation_baseline(robot, sequence: ContactSequence, intervals: int, ours)
                                                         + ocp.proxy_cost(X[:3, k + 1], ca.DM(phase_params))))
     opti.minimize(cost)
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
-    opti.set_initial(X, np.repeat(x0[:, None], intervals + 1, axis=1))
-    opti.set_initial(W[2, :], 1.0)
+    guess = ocp.initial_guess(sequence, grid, x0)  # the same "at rest on every node" start as ours
+    opti.set_initial(X, guess[ocp.x_index].T)
+    opti.set_initial(W, guess[ocp.wrench_index].T)
     start = time.perf_counter()
     solution = opti.solve()
     baseline_s = time.perf_counter() - start
