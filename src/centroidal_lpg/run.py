@@ -57,12 +57,24 @@ class RunOptions:
         return Path("bags") / f"{Path(self.scenario).stem}_{time.strftime('%Y%m%d_%H%M%S')}"
 
 
-def _wait(condition, what: str, timeout_s: float = DELIVERY_TIMEOUT_S) -> None:
+def _wait(condition, what, timeout_s: float = DELIVERY_TIMEOUT_S, every=None, period_s: float = 0.05) -> None:
+    """Poll ``condition`` until true; call ``every`` each ``period_s`` [s] meanwhile.
+
+    Raises:
+        TimeoutError: After ``timeout_s`` [s], saying what (``what`` may be a
+            callable that describes the missing part); every thread's stack
+            is dumped to stderr first.
+    """
     deadline = time.monotonic() + timeout_s
+    next_call = time.monotonic() + period_s
     while not condition():
-        if time.monotonic() > deadline:
+        now = time.monotonic()
+        if now > deadline:
             faulthandler.dump_traceback(all_threads=True)  # where every thread is stuck
-            raise TimeoutError(f"stuck waiting for {what}")
+            raise TimeoutError(f"stuck waiting for {what() if callable(what) else what}")
+        if every is not None and now >= next_call:
+            every()
+            next_call = now + period_s
         time.sleep(0.0005)
 
 
@@ -178,8 +190,12 @@ class SteppedPipeline:
         self.time_s = time_s
         self._publish_clock(time_s)
         target = int(round(time_s * 1e9))
-        _wait(lambda: all(n.get_clock().now().nanoseconds >= target for n in self.nodes),
-              f"every node's clock to reach {time_s:.3f} s")
+
+        def behind() -> list[str]:
+            return [n.get_name() for n in self.nodes if n.get_clock().now().nanoseconds < target]
+        # rclpy's time source takes /clock best effort with depth 1: publish again until every node has it
+        _wait(lambda: not behind(), lambda: f"the clocks of {behind()} to reach {time_s:.3f} s",
+              every=lambda: self._publish_clock(time_s))
 
     def tick(self):
         """One lpg tick at the next k / rate; returns its TickReport."""
