@@ -13,7 +13,7 @@ from centroidal_lpg.experiments.debris import DebrisTiming, debris_scenario
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, formulation_settings, intervals_for,
                                                    read_records, run_debris, summarize)
 
-SHORT = DebrisConfig(stones=2, intervals_per_second=5.0, timing=DebrisTiming(swing=0.8, support=0.4, initial=0.4,
+SHORT = DebrisConfig(stones=2, intervals_per_second=5.0, ik_dt=0.01, timing=DebrisTiming(swing=0.8, support=0.4, initial=0.4,
                                                                             final=0.6))
 
 

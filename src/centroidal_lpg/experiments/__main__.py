@@ -77,7 +77,11 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
 
     summary = summarize(records, requested)
     per_set = {s: summary[s]["CWC"]["n"] for s in ("simple", "difficult")}
+    spent = [sum(r.get("solve_s", 0.0) + r.get("ik_s", 0.0) for r in record["results"].values())
+             for record in records]
     summary["_meta"] = {"requested_per_set": requested, "n_per_set": per_set, "machine": _machine(),
+                        "workers": args.workers,
+                        "scenario_s_mean": float(sum(spent) / len(spent)) if spent else None,
                         "records": str(out / "debris_records.jsonl"),
                         "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
                         + (f" --n {requested}" if args.n else "")}

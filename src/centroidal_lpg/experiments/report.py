@@ -75,8 +75,20 @@ def write_readme(out: Path, table1_rows: list[dict] | None, debris: dict | None,
     if debris:
         parts.append(table2_markdown(debris))
         meta = debris.get("_meta", {})
-        parts += ["", f"Scenarios per set: {meta.get('n_per_set')} of {meta.get('requested_per_set')} requested. "
-                  f"Command: `{meta.get('command', '')}`.", ""]
+        parts += ["", f"Scenarios per set: {meta.get('n_per_set')} of {meta.get('requested_per_set')} requested "
+                  f"(`n` in debris.json). Command: `{meta.get('command', '')}` (resumes from "
+                  f"`{meta.get('records', 'debris_records.jsonl')}`)."]
+        if meta.get("scenario_s_mean"):
+            total_h = 2 * meta["requested_per_set"] * meta["scenario_s_mean"] / meta.get("workers", 2) / 3600
+            parts.append(f"One scenario (3 OCPs + IK) took {meta['scenario_s_mean']:.0f} s of wall time per worker "
+                         f"on average on this loaded machine: the full run of {meta['requested_per_set']} per set "
+                         f"needs about {total_h:.0f} h with {meta.get('workers', 2)} workers.")
+        parts += ["", "Protocol (docs/experiments.md): OCP success = converged and dynamically consistent at "
+                  "every node (forces exist, in their exact cones, reproducing the centroidal dynamics); IK "
+                  "success = the whole-body IK tracks within config/ik.yaml's tolerances without QP failure "
+                  "or joint-limit violation (torques over the effort limits are counted apart, "
+                  "`ik_torque_over_limit`). Debris settings: stones' friction 0.7, solver tolerance 1e-3, "
+                  "x sampled as a stride (consecutive stones x/2 apart).", ""]
     else:
         parts.append("(not run: `python -m centroidal_lpg.experiments table2`)")
     parts += ["", "## Figures", ""]
