@@ -62,3 +62,18 @@ def test_sampling_depends_on_seed_not_on_process_count():
     other = sample_effector("solo12", rule, 30, np.random.SeedSequence(4), spec.joint_range_clip,
                             processes=1, chunk_size=10, progress=False)
     assert not np.allclose(one.configurations, other.configurations)
+
+
+def test_pool_context_avoids_fork_while_other_threads_run():
+    import threading
+
+    from proxy_learning.sampling import pool_context
+
+    stop = threading.Event()
+    worker = threading.Thread(target=stop.wait)
+    worker.start()
+    try:
+        assert pool_context().get_start_method() == "forkserver"
+    finally:
+        stop.set()
+        worker.join()

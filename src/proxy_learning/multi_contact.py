@@ -22,7 +22,7 @@ import numpy as np
 
 from centroidal_lpg.robot import load_robot
 
-from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle
+from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle, pool_context
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ def sample_joint_contacts(robot_name: str, contact_set: ContactSet, rules: dict[
                 results.append(_joint_chunk(*task))
                 bar.update(task[4])
         else:
-            with multiprocessing.get_context("fork").Pool(min(processes, len(tasks))) as pool:
+            with pool_context().Pool(min(processes, len(tasks))) as pool:
                 for result in pool.imap(_joint_chunk_star, tasks):
                     results.append(result)
                     bar.update(len(result[1]))

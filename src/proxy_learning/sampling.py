@@ -225,6 +225,17 @@ def _sample_chunk(robot_name: str, rule: ContactRule, clip: float, n_accept: int
     return np.array(configurations), np.array(coms), drawn, rejected_normal, rejected_collision
 
 
+def pool_context():
+    """``fork`` (fast, works from any ``__main__``), or ``forkserver`` when the
+    caller runs other Python threads (an rclpy executor), which fork would
+    copy mid-lock."""
+    import threading
+
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and type(t).__name__ != "TMonitor"]  # tqdm's own
+    return multiprocessing.get_context("forkserver" if others else "fork")
+
+
 def _sample_chunk_star(args):
     return _sample_chunk(*args)
 
@@ -264,7 +275,7 @@ def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np
             results.append(_sample_chunk(*task))
             bar.update(task[3])
     else:
-        with multiprocessing.get_context("fork").Pool(min(processes, len(tasks))) as pool:
+        with pool_context().Pool(min(processes, len(tasks))) as pool:
             for result in pool.imap(_sample_chunk_star, tasks):
                 results.append(result)
                 bar.update(len(result[1]))
