@@ -121,34 +121,36 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
                "--flush-period", "0.05"]
     source = rclpy.create_node("source", context=context)
     publisher = source.create_publisher(lpg_msgs.SolverStatus, "lpg/status", QOS_STREAM)
+    # another process may share the DDS domain by chance: tag our messages and count only those
+    token = f"test-{os.getpid()}-{time.monotonic_ns()}"
     recorder = subprocess.Popen(command, env=env)
     try:
         wait_until(lambda: publisher.get_subscription_count() > 0, timeout_s=30)
         killed = {bytes(i.endpoint_gid) for i in source.get_subscriptions_info_by_topic("/lpg/status")}
         for k in range(50):
-            publisher.publish(lpg_msgs.SolverStatus(iterations=k))
+            publisher.publish(lpg_msgs.SolverStatus(iterations=k, source=token))
             time.sleep(0.002)
         time.sleep(1.0)  # > flush period: everything is on disk
         recorder.send_signal(signal.SIGKILL)
         recorder.wait(timeout=10)
         first = tmp_path / "run"
         assert not (first / "metadata.yaml").exists()  # killed: no summary, no metadata
-        records = [r for r in stream_mcap(next(first.glob("*.mcap"))) if r[0] == "/lpg/status"]
-        assert len(records) == 50
         from rosbags.typesys import Stores, get_typestore
 
         from centroidal_lpg.bag.definitions import ensure_type
 
         store = get_typestore(Stores.ROS2_JAZZY)
         ensure_type(store, "lpg_msgs/msg/SolverStatus")
-        assert [store.deserialize_cdr(r[3], "lpg_msgs/msg/SolverStatus").iterations for r in records] \
-            == list(range(50))
+        decoded = [store.deserialize_cdr(r[3], "lpg_msgs/msg/SolverStatus")
+                   for r in stream_mcap(next(first.glob("*.mcap"))) if r[0] == "/lpg/status"]
+        assert [m.iterations for m in decoded if m.source == token] == list(range(50))
         # repair: a closed bag with the same messages, QoS and type hash
         from centroidal_lpg.bag.repair import repair_bag
 
         repaired, copied = repair_bag(first)
         assert copied == len(list(stream_mcap(next(first.glob("*.mcap")))))
-        assert [m.iterations for _, m in read_messages(repaired, ["/lpg/status"])["/lpg/status"]] == list(range(50))
+        assert [m.iterations for _, m in read_messages(repaired, ["/lpg/status"])["/lpg/status"]
+                if m.source == token] == list(range(50))
         assert "reliable/volatile" in {t.topic: t for t in topics(repaired)}["/lpg/status"].qos
         metadata = yaml.safe_load((repaired / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         entry = {t["topic_metadata"]["name"]: t for t in metadata["topics_with_message_count"]}
@@ -161,15 +163,17 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         wait_until(lambda: {bytes(i.endpoint_gid) for i in source.get_subscriptions_info_by_topic("/lpg/status")}
                    - killed, timeout_s=30)
         for _ in range(20):  # matching takes a moment after discovery: publish for a while
-            publisher.publish(lpg_msgs.SolverStatus(iterations=99))
+            publisher.publish(lpg_msgs.SolverStatus(iterations=99, source=token))
             time.sleep(0.05)
         time.sleep(0.3)
         recorder.send_signal(signal.SIGINT)
         assert recorder.wait(timeout=20) == 0
         assert (tmp_path / "run_2" / "metadata.yaml").is_file()
-        again = [m.iterations for _, m in read_messages(tmp_path / "run_2", ["/lpg/status"])["/lpg/status"]]
+        again = [m.iterations for _, m in read_messages(tmp_path / "run_2", ["/lpg/status"])["/lpg/status"]
+                 if m.source == token]
         assert again and set(again) == {99}
-        assert len([r for r in stream_mcap(next(first.glob("*.mcap"))) if r[0] == "/lpg/status"]) == 50
+        assert len([r for r in stream_mcap(next(first.glob("*.mcap"))) if r[0] == "/lpg/status"]) \
+            == len(decoded)  # the old bag was left alone
     finally:
         if recorder.poll() is None:
             recorder.kill()
