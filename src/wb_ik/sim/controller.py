@@ -24,26 +24,7 @@ import proxsuite
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import GRAVITY, CentroidalState
 
-
-@dataclass(frozen=True)
-class EffectorTarget:
-    """Placement, velocity and acceleration target of a free effector (world).
-
-    Attributes:
-        position: Frame origin [m], (3,).
-        velocity: [m/s], (3,).
-        acceleration: [m/s^2], (3,).
-        rotation: Frame orientation (frame -> world), (3, 3).
-        angular_velocity: [rad/s], (3,).
-        angular_acceleration: [rad/s^2], (3,).
-    """
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    rotation: np.ndarray
-    angular_velocity: np.ndarray
-    angular_acceleration: np.ndarray
+from ..swing import SwingSample
 
 
 @dataclass(frozen=True)
@@ -69,7 +50,7 @@ class WholeBodyReference:
     contacts: tuple[str, ...]
     contact_forces: dict[str, np.ndarray]
     centroidal: CentroidalState
-    effector_targets: dict[str, EffectorTarget] = field(default_factory=dict)
+    effector_targets: dict[str, SwingSample] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

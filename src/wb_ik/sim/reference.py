@@ -21,7 +21,7 @@ from centroidal_lpg.trajectory import CentroidalTrajectory
 
 from ..settings import SwingShape
 from ..swing import ContactSchedule, SwingInterval, SwingTrajectory, swing_trajectory
-from .controller import EffectorTarget, WholeBodyReference
+from .controller import WholeBodyReference
 
 
 @dataclass(frozen=True)
@@ -113,10 +113,7 @@ class PlanReference:
         for effector in self.sequence.effectors:
             interval = self.schedule.active(effector, time)
             if isinstance(interval, SwingInterval) and effector in self.robot.frame_ids:
-                sample = self._swing(interval).sample(time)
-                targets[effector] = EffectorTarget(sample.position, sample.velocity, sample.acceleration,
-                                                   sample.rotation, sample.angular_velocity,
-                                                   sample.angular_acceleration)
+                targets[effector] = self._swing(interval).sample(time)
         if self.joints is not None:
             q, v, a = self.joints.sample(self.robot.model, time)
         else:
