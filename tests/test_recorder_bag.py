@@ -156,22 +156,20 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         entry = {t["topic_metadata"]["name"]: t for t in metadata["topics_with_message_count"]}
         assert entry["/lpg/status"]["topic_metadata"]["type_description_hash"] == \
             str(source.get_publishers_info_by_topic("/lpg/status")[0].topic_type_hash)
-        # restart: a new bag next to the old one, closed properly on SIGINT
+        # restart: a new bag next to the old one, closed properly on SIGINT. A latched
+        # topic reaches the new recorder however long DDS takes to match it.
+        latched = source.create_publisher(lpg_msgs.SolverStatus, "restart_check", QOS_LATCHED)
+        latched.publish(lpg_msgs.SolverStatus(iterations=99, source=token))
         recorder = subprocess.Popen(command, env=env)
         wait_until(lambda: (tmp_path / "run_2").is_dir(), timeout_s=30)
-        # the killed recorder's subscription may linger in discovery: wait for the new one
-        wait_until(lambda: {bytes(i.endpoint_gid) for i in source.get_subscriptions_info_by_topic("/lpg/status")}
-                   - killed, timeout_s=30)
-        for _ in range(20):  # matching takes a moment after discovery: publish for a while
-            publisher.publish(lpg_msgs.SolverStatus(iterations=99, source=token))
-            time.sleep(0.05)
-        time.sleep(0.3)
+        wait_until(lambda: latched.get_subscription_count() > 0, timeout_s=60)
+        time.sleep(4.0)  # historical delivery waits for a DDS heartbeat (Fast DDS: every 3 s)
         recorder.send_signal(signal.SIGINT)
         assert recorder.wait(timeout=20) == 0
         assert (tmp_path / "run_2" / "metadata.yaml").is_file()
-        again = [m.iterations for _, m in read_messages(tmp_path / "run_2", ["/lpg/status"])["/lpg/status"]
+        again = [m.iterations for _, m in read_messages(tmp_path / "run_2", ["/restart_check"])["/restart_check"]
                  if m.source == token]
-        assert again and set(again) == {99}
+        assert again == [99]
         assert len([r for r in stream_mcap(next(first.glob("*.mcap"))) if r[0] == "/lpg/status"]) \
             == len(decoded)  # the old bag was left alone
     finally:
