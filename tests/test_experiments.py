@@ -110,11 +110,11 @@ def test_debris_placements_follow_offsets(set_name):
             roll = np.arctan2(stone.rotation_world[2, 1], stone.rotation_world[2, 2])
             pitch = -np.arcsin(stone.rotation_world[2, 0])
             assert low[3] - 1e-9 <= roll <= high[3] + 1e-9 and low[4] - 1e-9 <= pitch <= high[4] + 1e-9
-        # every foot's stride (x) lies in the set's range
-        for placements in (right, left):
-            strides = np.diff([p.position_world[0] for p in placements])[:-1] if placements is left else \
-                np.diff([p.position_world[0] for p in placements])
-            assert np.all(strides[1:] >= low[0] - 1e-9) and np.all(strides[1:] <= high[0] + 1e-9)
+        # every foot's stride (x) lies in the set's range, but the right foot's first half stride
+        strides = np.concatenate([np.diff([p.position_world[0] for p in right])[1:],
+                                  np.diff([p.position_world[0] for p in left])])
+        assert np.all(strides >= low[0] - 1e-9) and np.all(strides <= high[0] + 1e-9)
+        assert right[1].position_world[0] <= high[0] / 2 + 1e-9
 
 
 def test_debris_is_seeded_and_reproducible():

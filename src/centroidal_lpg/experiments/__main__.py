@@ -60,7 +60,7 @@ def run_table1(args: argparse.Namespace, out: Path):
 
 
 def run_table2(args: argparse.Namespace, out: Path) -> dict:
-    from .debris_run import DebrisConfig, read_records, run_debris, summarize
+    from .debris_run import DebrisConfig, read_records, run_debris
 
     count = args.n or (50 if args.quick else 1000)
     records_path = out / "debris_records.jsonl"

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -126,10 +125,3 @@ def scaling(robot, phase_counts: list[int], progress: bool = True) -> list[dict[
                          "iterations": solution.iterations, "total_s": wall,
                          "per_iteration_s": wall / max(solution.iterations, 1)})
     return rows
-
-
-def save_trajectory(path: Path, solution) -> None:
-    """Times, CoM, CoM velocity and angular momentum of a solution as .npz."""
-    trajectory = solution.trajectory
-    np.savez(path, times=trajectory.times, com=trajectory.com, com_velocity=trajectory.com_velocity,
-             angular_momentum=trajectory.angular_momentum)
