@@ -128,7 +128,9 @@ class IkNode(CountingNode):
         time_s = time_from_msg(msg.header.stamp)
         reference = state_from_msg(msg, self.start_s)
         if not self._initialised:
-            self.ik.reset(self.ik.initial_configuration(self.sequence))
+            # start on the plan's own CoM at the first reference's time
+            self.ik.reset(self.ik.initial_configuration(self.sequence, com_world=reference.com,
+                                                        time_s=reference.time))
             self._initialised = True
         dt = 1.0 / self.rate if self._last_time_s is None else time_s - self._last_time_s
         self._last_time_s = time_s
