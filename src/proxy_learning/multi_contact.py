@@ -22,7 +22,7 @@ import numpy as np
 
 from centroidal_lpg.robot import load_robot
 
-from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle, pool_context
+from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle, run_chunks
 
 
 @dataclass(frozen=True)
@@ -156,34 +156,18 @@ def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, Cont
     return np.array(configurations), np.array(coms), attempts
 
 
-def _joint_chunk_star(args):
-    return _joint_chunk(*args)
-
-
 def sample_joint_contacts(robot_name: str, contact_set: ContactSet, rules: dict[str, ContactRule],
                           n_samples: int, seed: np.random.SeedSequence, joint_range_clip: float = math.pi,
                           settings: ProjectionSettings = ProjectionSettings(), processes: int | None = None,
                           chunk_size: int = 100, progress: bool = True) -> JointSamples:
     """Sample configurations realising ``contact_set`` jointly (chunked and
     seeded like :func:`proxy_learning.sampling.sample_effector`)."""
-    from tqdm import tqdm
-
     sizes = [chunk_size] * (n_samples // chunk_size) + ([n_samples % chunk_size] if n_samples % chunk_size else [])
     tasks = [(robot_name, contact_set, rules, joint_range_clip, size, child, settings)
              for size, child in zip(sizes, seed.spawn(len(sizes)))]
     processes = processes or multiprocessing.cpu_count()
     start = time.perf_counter()
-    results = []
-    with tqdm(total=n_samples, desc=f"joint {contact_set.name}", unit="cfg", disable=not progress, leave=False) as bar:
-        if processes == 1 or len(tasks) == 1:
-            for task in tasks:
-                results.append(_joint_chunk(*task))
-                bar.update(task[4])
-        else:
-            with pool_context().Pool(min(processes, len(tasks))) as pool:
-                for result in pool.imap(_joint_chunk_star, tasks):
-                    results.append(result)
-                    bar.update(len(result[1]))
+    results = run_chunks(_joint_chunk, tasks, n_samples, f"joint {contact_set.name}", processes, progress)
     return JointSamples(contact_set, np.concatenate([r[0] for r in results]),
                         np.concatenate([r[1] for r in results]), sum(r[2] for r in results),
                         time.perf_counter() - start)

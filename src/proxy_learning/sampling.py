@@ -236,8 +236,30 @@ def pool_context():
     return multiprocessing.get_context("forkserver" if others else "fork")
 
 
-def _sample_chunk_star(args):
-    return _sample_chunk(*args)
+def _apply(call: tuple) -> tuple:
+    function, arguments = call
+    return function(*arguments)
+
+
+def run_chunks(function, tasks: list[tuple], total: int, description: str, processes: int,
+               progress: bool) -> list:
+    """``function(*task)`` for every task, in order, serially or in a pool of
+    ``processes`` workers, under one progress bar of ``total`` samples (each
+    result's second item holds the chunk's samples)."""
+    from tqdm import tqdm
+
+    results = []
+    with tqdm(total=total, desc=description, unit="cfg", disable=not progress, leave=False) as bar:
+        if processes == 1 or len(tasks) == 1:
+            for task in tasks:
+                results.append(function(*task))
+                bar.update(len(results[-1][1]))
+        else:
+            with pool_context().Pool(min(processes, len(tasks))) as pool:
+                for result in pool.imap(_apply, [(function, task) for task in tasks]):
+                    results.append(result)
+                    bar.update(len(result[1]))
+    return results
 
 
 def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np.random.SeedSequence,
@@ -259,8 +281,6 @@ def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np
         chunk_size: Accepted samples per chunk.
         progress: Show a tqdm bar over chunks.
     """
-    from tqdm import tqdm
-
     sizes = [chunk_size] * (n_samples // chunk_size)
     if n_samples % chunk_size:
         sizes.append(n_samples % chunk_size)
@@ -268,18 +288,7 @@ def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np
              for size, child in zip(sizes, seed.spawn(len(sizes)))]
     processes = processes or multiprocessing.cpu_count()
     start = time.perf_counter()
-    bar = tqdm(total=n_samples, desc=f"sampling {rule.effector}", unit="cfg", disable=not progress, leave=False)
-    results = []
-    if processes == 1 or len(tasks) == 1:
-        for task in tasks:
-            results.append(_sample_chunk(*task))
-            bar.update(task[3])
-    else:
-        with pool_context().Pool(min(processes, len(tasks))) as pool:
-            for result in pool.imap(_sample_chunk_star, tasks):
-                results.append(result)
-                bar.update(len(result[1]))
-    bar.close()
+    results = run_chunks(_sample_chunk, tasks, n_samples, f"sampling {rule.effector}", processes, progress)
     elapsed = time.perf_counter() - start
     return SampleSet(rule.effector, rule, np.concatenate([r[0] for r in results]),
                      np.concatenate([r[1] for r in results]), sum(r[2] for r in results),
