@@ -51,7 +51,12 @@ class OcpSettings:
         solver: NLP solver (``fatrop`` or ``ipopt``), chosen by
             tests/benchmarks/bench_ocp.py.
         max_iterations: Iteration cap of one solve.
-        tolerance: Optimality / constraint tolerance.
+        tolerance: Overall KKT tolerance of the solver. 1e-4 by measurement:
+            on Exp. 1 and 2 (wrench) the primal residual reached 1e-10 within
+            ~20 iterations while the dual residual stalled near 5e-5 under the
+            inertia correction, so 1e-6 ran into the iteration cap; at 1e-4
+            they converge in 15 and 18 iterations, gaps 3e-10 and 8e-10, costs
+            within 0.1 % of the 1e-6 iterate.
         barrier_init: Initial barrier parameter of the interior-point solver
             (1e-3 halved the iterations of cold and warm-started solves
             against 1e-1 on the flat walk).
@@ -75,7 +80,7 @@ class OcpSettings:
     quadrature_nodes: int = 3
     solver: str = "fatrop"
     max_iterations: int = 200
-    tolerance: float = 1e-6
+    tolerance: float = 1e-4
     barrier_init: float = 1e-3
 
     def __post_init__(self) -> None:
