@@ -35,9 +35,10 @@ class DebrisConfig:
 
     Attributes:
         friction: Friction coefficient of the stones (None: the robot's).
-            The paper does not give it; with TALOS' 0.3 no stone tilted
-            more than atan(0.3) = 0.29 rad could hold the robot at rest, so
-            most debris would be infeasible whatever the formulation.
+            The paper does not give it; with 0.3 no stone tilted more than
+            atan(0.3) = 0.29 rad could hold the robot at rest (the ranges
+            reach 0.49 rad combined), so most debris would be infeasible
+            whatever the formulation.
         tolerance: Solver tolerance. Feasibility is checked independently
             (:func:`check_consistency`); on tilted stones fatrop stalls with
             a dual infeasibility of ~1e-3-1e-2 at a feasible point, so the
