@@ -71,8 +71,8 @@ def solve_scenario(robot, name: str, control: str, repeats: int = 1, **settings:
 
 RELAXED_TOLERANCE = 1e-3
 """Tolerance of the second solve of a cell that did not converge at the
-default 1e-6: fatrop reaches a feasible point with a stalled objective, and
-only the dual infeasibility keeps decreasing slowly (docs/experiments.md)."""
+default tolerance: fatrop reaches a feasible point with a stalled objective,
+and only the dual infeasibility keeps decreasing slowly (docs/experiments.md)."""
 
 
 def table1(robot, repeats: int = 1, progress: bool = True) -> list[TimedSolve]:
@@ -81,10 +81,12 @@ def table1(robot, repeats: int = 1, progress: bool = True) -> list[TimedSolve]:
     at ``RELAXED_TOLERANCE`` (an extra row with ``tolerance`` set)."""
     from tqdm import tqdm
 
+    from ..ocp import OcpSettings
+
     cells = []
     for name, control in tqdm(list(PAPER_TABLE1), desc="Table I", disable=not progress):
         cell = solve_scenario(robot, name, control, repeats)
-        cell.row["tolerance"] = 1e-6
+        cell.row["tolerance"] = OcpSettings().tolerance
         cells.append(cell)
         if not cell.solution.converged:
             relaxed = solve_scenario(robot, name, control, repeats, tolerance=RELAXED_TOLERANCE)
