@@ -6,8 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
-"""Gravity in the world frame [m/s^2]."""
+from .dynamics import GRAVITY  # noqa: F401  (re-exported for the IK and the simulator)
 
 
 @dataclass(frozen=True)

@@ -436,7 +436,7 @@ class CentroidalOcp:
     def parameters(self, sequence: ContactSequence, grid: ShootingGrid, x0: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Parameter vector and bounds (lbx, ubx, lbg, ubg) of a window."""
-        N, nx = self.intervals, STATE_SIZE
+        N = self.intervals
         P_int = np.zeros((self.interval_parameter_size, N))
         P_node = np.zeros((self.node_parameter_size, N + 1))
         lbx = np.full(self.variable_size, -INF)
@@ -708,12 +708,11 @@ class CentroidalOcp:
             points = self.node_contact_points(sequence, grid, k)
             if not points:
                 continue
-            phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
+            patches = {name: self._patch(sequence, grid, k, name) for name in points}
             stacked = np.vstack(list(points.values()))
-            normals = np.vstack([np.tile(phase_patch.normal_world, (len(points[name]), 1))
-                                 for name in points for phase_patch in [self._patch(sequence, grid, k, name)]])
-            mus = np.concatenate([np.full(len(points[name]), self._patch(sequence, grid, k, name).friction_coefficient)
-                                  for name in points])
+            normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
+            mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
+                                  for name, pts in points.items()])
             distribution = force_distribution(wrench[k] * weight, stacked, normals, mus, reference_point=reference)
             cursor = 0
             for name, pts in points.items():
