@@ -91,11 +91,6 @@ class RobotConfig:
         """Absolute SRDF path."""
         return example_robot_data_dir() / self.srdf
 
-    @property
-    def max_contact_points(self) -> int:
-        """Contact points when every effector is in contact."""
-        return sum(len(e.points_in_contact_frame) for e in self.effectors.values())
-
 
 def _require(data: dict, key: str, path: Path):
     if key not in data:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -94,10 +94,6 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
         if not 0.0 < self.cwc_alpha <= 1.0:
             raise ConfigError("OcpSettings", "cwc_alpha", "must be in (0, 1]")
-
-    def with_(self, **changes: Any) -> "OcpSettings":
-        """Copy with some fields changed."""
-        return replace(self, **changes)
 
     @classmethod
     def from_yaml(cls, path: Path | str = CONFIG_DIR / "ocp.yaml", **overrides: Any) -> "OcpSettings":
