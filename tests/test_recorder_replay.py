@@ -45,9 +45,11 @@ def test_replay_republishes_bytes_with_recorded_timing_and_qos(tmp_path):
     rclpy.init(context=context, domain_id=domain_id_for(9))
     player = rclpy.create_node("player", context=context)
     listener = rclpy.create_node("listener", context=context)
-    received: list[tuple[float, bytes]] = []
+    # (publisher's source timestamp [ns], bytes): the pacing is the player's, not the listener's executor's
+    received: list[tuple[int, bytes]] = []
     listener.create_subscription(lpg_msgs.SolverStatus, "/lpg/status",
-                                 lambda data: received.append((time.monotonic(), data)), QOS_STREAM, raw=True)
+                                 lambda data, info: received.append((info["source_timestamp"], data)), QOS_STREAM,
+                                 raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener)
     thread = threading.Thread(target=executor.spin, daemon=True)
@@ -69,7 +71,8 @@ def test_replay_republishes_bytes_with_recorded_timing_and_qos(tmp_path):
         listener.destroy_node()
         context.try_shutdown()
     assert [data for _, data in received] == payloads
-    span = received[-1][0] - received[0][0]
-    assert 0.3 < span < 1.0  # recorded span 0.38 s (19 x 20 ms); generous upper bound for a loaded machine
+    span = (received[-1][0] - received[0][0]) * 1e-9
+    # recorded span 0.38 s (19 x 20 ms); a few ms of jitter on the first publish, lag on a loaded machine
+    assert 0.34 < span < 1.0
     assert latched_qos[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert late == [latched]
