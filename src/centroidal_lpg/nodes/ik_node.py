@@ -41,6 +41,8 @@ from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_POSE, TOP
 from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_msg, time_from_msg
 
 SOURCE = "ik"
+OUTAGE_PERIODS = 3.0
+"""A gap between references longer than this many periods is an outage [-]."""
 
 
 def propagated(reference: CentroidalState, tau: float) -> CentroidalState:
@@ -62,7 +64,8 @@ class IkNode(CountingNode):
         robot (str): Robot [talos] (a sequence naming another one switches).
         ik_config (str): YAML file of IkSettings ('' = wb_ik's default).
         rate (float): Expected reference rate [Hz]: the first step integrates
-            over 1 / rate, later ones over the last gap between references.
+            over 1 / rate, later ones over the last gap between references
+            (1 / rate again after a gap of more than ``OUTAGE_PERIODS``).
         max_step (float): Longest IK integration step [s] (default 0.005):
             a longer gap is split into sub-steps that track the reference
             propagated with its CoM acceleration.
@@ -134,6 +137,10 @@ class IkNode(CountingNode):
             self._initialised = True
         dt = 1.0 / self.rate if self._last_time_s is None else time_s - self._last_time_s
         self._last_time_s = time_s
+        if dt > OUTAGE_PERIODS / self.rate:
+            # an outage of the references (the lpg restarted), not the rate:
+            # the next one comes a period later, do not propagate across the gap
+            dt = 1.0 / self.rate
         # The IK holds the state at this reference's time; step() returns the
         # acceleration now and integrates to the next reference (assumed one gap ahead).
         q, v = self.ik.q.copy(), self.ik.v.copy()

@@ -10,6 +10,17 @@ previous solution shifted to t with ``fallback = true`` and an ERROR
 status; nothing non-finite is ever published. After its last tick
 (plan time >= duration) a plan is done and the node idles.
 
+A restarted node (or one started late) gets the running plan from
+``contact_sequence`` (transient local) and picks it up at its current plan
+time: in closed loop from the newest measured state (it waits, with a WARN
+status, until one arrives), in open loop by re-deriving the plan's own state
+there (:meth:`RecedingHorizon.catch_up`), since an open-loop plan depends on
+nothing but the sequence and the time.
+
+Plans arriving faster than the ticks never queue: the subscription keeps
+only the newest, each tick activates at most one plan and runs one solve,
+and ``lpg/status.active_plan_id`` names the plan solved.
+
 Time is injectable: with ``use_timer = false`` the owner calls
 :meth:`LpgNode.tick` with the (sim) time; otherwise a timer at ``rate``
 calls it with the node's clock.
@@ -139,6 +150,7 @@ class LpgNode(CountingNode):
         self.active: ActivePlan | None = None
         self.superseded = 0
         self.reports: list[TickReport] = []
+        self.timer_driven = use_timer
         if use_timer:
             self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
 
@@ -165,30 +177,69 @@ class LpgNode(CountingNode):
         """True when the active plan is done and no other plan waits."""
         return self.active is not None and self.active.done and self._pending is None
 
-    def _activate(self, time_s: float) -> None:
+    def _activate(self, time_s: float) -> tuple[str, bool]:
+        """Switch to the newest pending plan if its start has come.
+
+        Returns:
+            Why a plan that is due stays pending ('' when none waits or it
+            was activated), and whether the plan was caught up open loop.
+        """
         with self._lock:
             pending = self._pending
             if pending is None or pending[1] > time_s + 1e-9:
-                return
-            self._pending = None
+                return "", False
             measured = self._measured
         sequence, start_s = pending
+        plan_time = time_s - start_s
+        # A fresh node (first start or restart) meeting a plan that is already
+        # running has no state of its own to continue from.
+        joined_late = self.active is None and plan_time > 1.0 / self.rate + 1e-9
+        if joined_late and self.closed_loop and measured is None:
+            # planning mid-walk from the plan's initial rest state would yank the robot back
+            return f"plan {sequence.plan_id} running for {plan_time:.3f} s: waiting for a measured state", False
         state = None
         if measured is not None:
             state = state_from_msg(measured, start_s)
         elif self.active is not None and self.active.last is not None:
             state = self.active.last.state_at(time_s - self.active.start_s)
-        self.robot = load_robot(sequence.robot)
-        x0 = None if state is None else state_vector(state, self.robot.mass)
-        self._mpc(sequence.robot).set_sequence(sequence, x0=x0)
+        robot = load_robot(sequence.robot)
+        x0 = None if state is None else state_vector(state, robot.mass)
+        mpc = self._mpc(sequence.robot)
+        mpc.set_sequence(sequence, x0=x0)
+        caught_up = joined_late and state is None
+        if caught_up:
+            # on a wall clock the catch-up takes time: catch up to the clock, not to the tick's start
+            caught = mpc.catch_up((lambda: now_s(self) - start_s) if self.timer_driven else (lambda: plan_time))
+            if caught is not None and not caught.ok:
+                return f"plan {sequence.plan_id}: catching up to {plan_time:.3f} s failed: {caught.message}", False
+        with self._lock:
+            if self._pending is pending:
+                self._pending = None
+        self.robot = robot
         self.active = ActivePlan(sequence, start_s)
+        how = ("from the measured state" if measured is not None else
+               "caught up open loop" if joined_late else "from the previous plan" if state is not None
+               else "from rest")
         self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
-                               f"(plan time {time_s - start_s:.3f} s)")
+                               f"(plan time {plan_time:.3f} s, {how})")
+        return "", caught_up
 
     def tick(self, time_s: float) -> TickReport:
         """One receding-horizon step at absolute time ``time_s`` [s]."""
-        self._activate(time_s)
+        waiting, caught_up = self._activate(time_s)
+        if caught_up and self.timer_driven:
+            time_s = now_s(self)  # the catch-up took wall time: plan from now, not from the tick's start
         active = self.active
+        if waiting:  # only a fresh node waits: nothing is active yet
+            with self._lock:
+                sequence, start_s = self._pending
+            self.status_publisher.publish(status_msg(
+                SOURCE, time_s, SolverStatus.WARN, plan_id=sequence.plan_id, formulation=self.control,
+                horizon=self.horizon, plan_time=time_s - start_s, plan_duration=sequence.duration,
+                error_reason="waiting", message=waiting))
+            report = TickReport(time_s, 0, False, False, False, 0.0, False)
+            self.reports.append(report)
+            return report
         if active is None or active.done:
             report = TickReport(time_s, active.sequence.plan_id if active else 0, False, False, False, 0.0,
                                 False)

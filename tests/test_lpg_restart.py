@@ -1,0 +1,157 @@
+"""Fault: the lpg process is killed (SIGKILL) mid-walk and started again.
+
+One process per node, wall clock, open loop (contact_sequence, lpg, ik): the
+restarted lpg gets the running plan from ``contact_sequence`` (transient
+local, held by the live contact_sequence process), picks it up at its
+current plan time from the plan's own state there (open-loop catch-up), the
+IK keeps stepping, and the walk completes at rest over its last support.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from pipeline_fixtures import domain_id_for, lpg_msgs  # noqa: F401
+
+pytest.importorskip("centroidal_lpg.mpc", reason="the receding-horizon module has not landed")
+
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from centroidal_lpg.mpc import RecedingHorizon  # noqa: E402
+from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_STREAM  # noqa: E402
+from centroidal_lpg.nodes.conversions import sequence_from_msg, time_from_msg, xyz_of  # noqa: E402
+from centroidal_lpg.ocp import OcpSettings  # noqa: E402
+from centroidal_lpg.robot import load_robot  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+RATE = 10.0  # lpg ticks per second of wall time
+KILL_AT = 0.8  # plan time of the kill [s]: the first single support (0.6-1.4 s)
+
+
+def _wait(condition, what: str, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.01)
+
+
+def _lpg(env: dict) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "centroidal_lpg.nodes.lpg_node", "--rate", str(RATE),
+                             "--horizon", "2.0", "--control", "wrench"], env=env)
+
+
+def test_killed_lpg_restarts_and_the_walk_completes():
+    domain = domain_id_for(63)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    watcher = rclpy.create_node("restart_watcher", context=context)
+    references: list[tuple[float, object]] = []  # (wall time received, message)
+    statuses: list[tuple[float, object]] = []
+    ik_states: list = []
+    sequences: list = []
+    watcher.create_subscription(lpg_msgs.CentroidalState, "centroidal_reference",
+                                lambda m: references.append((time.monotonic(), m)), QOS_STREAM)
+    watcher.create_subscription(lpg_msgs.SolverStatus, "lpg/status",
+                                lambda m: statuses.append((time.monotonic(), m)), QOS_STREAM)
+    watcher.create_subscription(lpg_msgs.CentroidalState, "ik/centroidal_state", ik_states.append, QOS_STREAM)
+    watcher.create_subscription(lpg_msgs.ContactSequence, "contact_sequence", sequences.append, QOS_LATCHED)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    processes: list[subprocess.Popen] = []
+    try:
+        first = _lpg(env)
+        processes.append(first)
+        processes.append(subprocess.Popen([sys.executable, "-m", "centroidal_lpg.nodes.ik_node", "--rate",
+                                           str(RATE)], env=env))
+        _wait(lambda: watcher.count_publishers("/centroidal_reference") == 1
+              and watcher.count_publishers("/ik/centroidal_state") == 1, "the lpg and ik nodes")
+        processes.append(subprocess.Popen([sys.executable, "-m", "centroidal_lpg.nodes.contact_sequence_node",
+                                           "--scenario", "flat_walk", "--start-delay", "1.0"], env=env))
+        _wait(lambda: sequences, "the contact sequence")
+        sequence, start_s = sequence_from_msg(sequences[0])
+
+        def plan_time(msg) -> float:
+            return time_from_msg(msg.header.stamp) - start_s
+        _wait(lambda: references and plan_time(references[-1][1]) >= KILL_AT, "the walk to reach the kill time")
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=10)
+        killed_at, killed_at_ros = time.monotonic(), time.time()  # the nodes' ROS clock is the system clock
+        before = len(references)
+        last_before = references[-1][1]
+        processes.append(_lpg(env))
+        _wait(lambda: len(references) > before, "the restarted lpg's first reference")
+        _wait(lambda: any(s.source == "lpg" and s.plan_time + 1.0 / RATE > s.plan_duration + 1e-9
+                          for _, s in statuses[-3:]), "the end of the walk", timeout_s=sequence.duration + 30)
+        time.sleep(0.5)  # the IK's last outputs
+        for process in processes:
+            assert process.poll() is None or process is first, "a node process died"
+    finally:
+        for process in reversed(processes):
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                try:
+                    process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+        executor.shutdown()
+        spinner.join(timeout=5)
+        watcher.destroy_node()
+        context.try_shutdown()
+
+    after = [m for _, m in references[before:]]
+    resumed = plan_time(after[0])
+    # A subscriber may miss the restarted node's very first outputs (sent
+    # before discovery matched it): its first tick is the earliest stamp
+    # after the kill that anyone received (the IK stamps its outputs with the
+    # reference's stamp).
+    first_tick = min(time_from_msg(m.header.stamp) for m in after + ik_states
+                     if time_from_msg(m.header.stamp) > time_from_msg(last_before.header.stamp))
+    recovery_s = first_tick - killed_at_ros
+    print(f"restart: first new reference {recovery_s:.2f} s after the SIGKILL (plan time "
+          f"{plan_time(last_before):.2f} -> {first_tick - start_s:.2f} s; first received {resumed:.2f} s)")
+    assert {m.plan_id for m in after} == {sequence.plan_id}
+    assert resumed > plan_time(last_before)
+    assert recovery_s < 30.0
+    # The restarted node resumes the open-loop plan where an uninterrupted
+    # receding horizon at the same rate would be at that time.
+    robot = load_robot("talos")
+    mpc = RecedingHorizon(robot, OcpSettings.from_yaml(control="wrench"), horizon_s=2.0)
+    mpc.set_sequence(sequence)
+    for k in range(int(np.floor(resumed * RATE)) + 1):
+        assert mpc.step(k / RATE).ok
+    expected = mpc.plan.state_at(resumed)
+    assert np.linalg.norm(xyz_of(after[0].com) - expected.com) < 0.01
+    lpg_after = [s for received, s in statuses if received > killed_at and s.source == "lpg"]
+    assert lpg_after and all(s.active_plan_id == sequence.plan_id for s in lpg_after if s.level != s.WARN)
+    assert sum(s.converged for s in lpg_after) >= 0.9 * len(lpg_after)
+    # the walk completes: the last reference rests over the final support
+    final = after[-1]
+    assert plan_time(final) + 1.0 / RATE > sequence.duration - 1e-9
+    assert np.linalg.norm(xyz_of(final.com_velocity)) < 0.02
+    sole = robot.config.effectors["left_sole"].points_in_contact_frame  # both soles: the same rectangle
+    corners = np.concatenate([sole @ c.rotation_world.T + c.position_world for c in sequence.phases[-1].contacts])
+    # the last support: two parallel soles, so its hull is the corners' bounding box
+    assert np.all(xyz_of(final.com)[:2] > corners[:, :2].min(axis=0))
+    assert np.all(xyz_of(final.com)[:2] < corners[:, :2].max(axis=0))
+    # the IK never stopped: it tracked the references after the restart, without errors
+    ik_by_stamp = {time_from_msg(m.header.stamp): m for m in ik_states}
+    tracked = [(ik_by_stamp[time_from_msg(r.header.stamp)], r) for r in after
+               if time_from_msg(r.header.stamp) in ik_by_stamp]
+    assert len(tracked) >= len(after) - 2
+    assert not [s for _, s in statuses if s.source == "ik" and s.level == lpg_msgs.SolverStatus.ERROR]
+    errors = np.array([np.linalg.norm(xyz_of(i.com) - xyz_of(r.com)) for i, r in tracked])
+    print(f"IK CoM error after the restart [mm]: {np.round(errors * 1e3, 1).tolist()}")
+    # the IK stood still during the outage: it converges onto the resumed plan
+    assert errors[-1] < 0.01 and errors[-1] < 0.1 * errors[0]
