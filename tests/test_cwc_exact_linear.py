@@ -147,3 +147,37 @@ def test_linear_ray_extent_matches_membership():
         extent = linear.ray_extent(origin, direction)
         assert linear.contains(origin + 0.999 * extent * direction)
         assert not linear.contains(origin + 1.01 * extent * direction)
+
+
+def test_least_norm_shortcut_is_the_socp_optimum():
+    """The distribution skips the SOCP when the least-norm forces are in the
+    cones; both paths must return the program's optimum."""
+    stance = talos_stance(3)
+    contacts = stance.contacts
+    exact = ExactCwc(contacts)
+    rng = np.random.default_rng(3)
+    shortcut = 0
+    for _ in range(20):
+        wrench = wrench_map(contacts) @ inside_forces(contacts, rng).ravel()
+        norm = np.linalg.norm(wrench)
+        result = exact.distribution(wrench)
+        assert result is not None
+        quadratic, matrix = exact._distribution_matrices
+        solution = clarabel_optimum(exact, quadratic, matrix, wrench / norm) * norm
+        np.testing.assert_allclose(result.forces_world.ravel(), solution, atol=1e-5 * norm)
+        shortcut += np.allclose(result.forces_world.ravel(), exact._least_norm @ wrench, atol=1e-12 * norm)
+        assert result.residual <= 1e-8 * norm
+    assert 0 < shortcut < 20  # both paths were exercised
+
+
+def clarabel_optimum(exact: ExactCwc, quadratic, matrix, target: np.ndarray) -> np.ndarray:
+    import clarabel
+
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    size = quadratic.shape[0]
+    solver = clarabel.DefaultSolver(quadratic, np.zeros(size), matrix, np.concatenate([target, np.zeros(size)]),
+                                    exact.cones, settings)
+    solution = solver.solve()
+    assert solution.status == clarabel.SolverStatus.Solved
+    return np.asarray(solution.x)

@@ -288,3 +288,16 @@ def test_receding_horizon_reports_failure_without_a_plan(robot, sequence):
     mpc.set_sequence(sequence, x0=np.full(9, np.inf))
     result = mpc.step(0.0)
     assert not result.ok and result.trajectory is None and "not finite" in result.message
+
+
+def test_compiled_ocp_is_the_interpreted_one_and_is_cached(robot, sequence, wrench_solution, tmp_path, monkeypatch):
+    monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
+    compiled = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
+    libraries = sorted(tmp_path.glob("*.so"))
+    assert len(libraries) == 1
+    solution = compiled.solve(sequence)
+    assert solution.converged and solution.iterations == wrench_solution.iterations
+    np.testing.assert_allclose(solution.primal, wrench_solution.primal, atol=1e-8)
+    rebuilt = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
+    assert sorted(tmp_path.glob("*.so")) == libraries  # same source, same library: no second compile
+    assert rebuilt.build_time_s < compiled.build_time_s

@@ -38,10 +38,14 @@ def _solve(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, co
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
-    solver = clarabel.DefaultSolver(sparse.csc_matrix(cost_quadratic), cost_linear,
-                                    sparse.csc_matrix(constraint_matrix), constraint_vector, cones, settings)
+    solver = clarabel.DefaultSolver(_csc(cost_quadratic), cost_linear, _csc(constraint_matrix), constraint_vector,
+                                    cones, settings)
     solution = solver.solve()
     return solution, solution.status == clarabel.SolverStatus.Solved
+
+
+def _csc(matrix) -> sparse.csc_matrix:
+    return matrix if isinstance(matrix, sparse.csc_matrix) else sparse.csc_matrix(matrix)
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,10 @@ class ExactCwc:
             rotation = rotation_contact_to_world(normal)
             self.cone_rows[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.vstack([mu * normal, rotation[:, 0], rotation[:, 1]])
         self.cones = [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(3)] * n
+        # the distribution program's data, built once: an OCP solution asks for one per node
+        self._least_norm = np.linalg.pinv(self.wrench_map)
+        self._distribution_matrices = (sparse.csc_matrix(np.eye(3 * n)),
+                                       sparse.csc_matrix(np.vstack([self.wrench_map, -self.cone_rows])))
 
     @classmethod
     def from_arrays(cls, points_world, normals_world, mu, reference_point=None) -> "ExactCwc":
@@ -139,17 +147,24 @@ class ExactCwc:
         if self.off_span(wrench) > OFF_SPAN_TOLERANCE:
             return None
         target = self.basis @ (self.basis.T @ wrench) / norm
-        matrix = np.vstack([self.wrench_map, -self.cone_rows])
-        vector = np.concatenate([target, np.zeros(size)])
-        solution, solved = _solve(np.eye(size), np.zeros(size), matrix, vector, self.cones)
-        if not solved:
-            return None
-        forces = np.asarray(solution.x) * norm
-        cone_values = (self.cone_rows @ forces).reshape(-1, 3)
-        violation = np.linalg.norm(cone_values[:, 1:], axis=1) - cone_values[:, 0]
-        if violation.max() > tol * norm:
-            return None
+        # The least-norm solution of G f = w, if it is in every cone, is the
+        # program's optimum (no cone is active): one product instead of an SOCP.
+        forces = self._least_norm @ target * norm
+        if self._cone_violation(forces) > tol * norm:
+            quadratic, matrix = self._distribution_matrices
+            vector = np.concatenate([target, np.zeros(size)])
+            solution, solved = _solve(quadratic, np.zeros(size), matrix, vector, self.cones)
+            if not solved:
+                return None
+            forces = np.asarray(solution.x) * norm
+            if self._cone_violation(forces) > tol * norm:
+                return None
         return ForceDistribution(forces.reshape(-1, 3), float(np.linalg.norm(self.wrench_map @ forces - wrench)))
+
+    def _cone_violation(self, forces: np.ndarray) -> float:
+        """Largest ``||f_t,k|| - mu_k f_n,k`` over the contacts [N]."""
+        cone_values = (self.cone_rows @ forces).reshape(-1, 3)
+        return float((np.linalg.norm(cone_values[:, 1:], axis=1) - cone_values[:, 0]).max())
 
     def ray_extent(self, origin_wrench: np.ndarray, direction_wrench: np.ndarray) -> float:
         """Largest s with ``w0 + s v`` in the exact CWC (one SOCP).

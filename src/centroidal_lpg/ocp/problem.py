@@ -41,6 +41,7 @@ from ..dynamics import G0, STATE_SIZE
 from ..exceptions import PlanError
 from ..robot import RobotModel
 from ..trajectory import CentroidalTrajectory
+from .compiled import compiled_library
 from .grid import ShootingGrid, build_grid
 from .proxy_term import load_proxy, log_likelihood_expression
 from .settings import OcpSettings
@@ -147,6 +148,7 @@ class CentroidalOcp:
         self.control_size = self.force_size + 6
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
         self._cone_cache: dict[object, tuple] = {}
+        self._exact_cones: dict[bytes, object] = {}
         build_start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - build_start
@@ -265,17 +267,19 @@ class CentroidalOcp:
         # Rows in fatrop's stage order: [gap_0, path_0, gap_1, path_1, ..., path_N];
         # x(0) = x0 is part of path_0.
         variables, constraints, equality = [], [], []
-        total_terms = ca.SX.zeros(len(self.cost_names))
-        P_int = ca.SX.sym("P_int", self.interval_parameter_size, N)
-        P_node = ca.SX.sym("P_node", self.node_parameter_size, N + 1)
-        x_init = ca.SX.sym("x_init", nx)
+        # compiled: an MX graph of stage calls, so the generated C holds one copy of each stage
+        Sym = ca.MX if s.compiled else ca.SX
+        total_terms = Sym.zeros(len(self.cost_names))
+        P_int = Sym.sym("P_int", self.interval_parameter_size, N)
+        P_node = Sym.sym("P_node", self.node_parameter_size, N + 1)
+        x_init = Sym.sym("x_init", nx)
         node_mask = self._node_equality_mask()
-        X_k = ca.SX.sym("X_0", self.stage_state_size)
+        X_k = Sym.sym("X_0", self.stage_state_size)
         for k in range(N):
-            U_k = ca.SX.sym(f"U_{k}", self.control_size)
+            U_k = Sym.sym(f"U_{k}", self.control_size)
             X_next, terms = self.stage(X_k, U_k, P_int[:, k])
             total_terms += terms
-            X_k1 = ca.SX.sym(f"X_{k + 1}", self.stage_state_size)
+            X_k1 = Sym.sym(f"X_{k + 1}", self.stage_state_size)
             constraints.append(X_k1 - X_next)
             equality += [True] * self.stage_state_size
             if k == 0:
@@ -286,7 +290,7 @@ class CentroidalOcp:
             total_terms[5] += self._rest_penalty(X_k, P_node[:, k])
             variables += [X_k, U_k]
             X_k = X_k1
-        U_N = ca.SX.sym("U_N", nf)
+        U_N = Sym.sym("U_N", nf)
         variables += [X_k, U_N]
         constraints.append(self.node_constraints(X_k, U_N, P_node[:, N]))
         equality += node_mask
@@ -301,7 +305,11 @@ class CentroidalOcp:
         self._equality = equality
         self._index_layout()
         nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
-        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options())
+        options = self._solver_options()
+        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, options)
+        if s.compiled:
+            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}")
+            self.solver = ca.nlpsol("centroidal_ocp", s.solver, str(library), options)
 
     def _rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
         """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
@@ -383,7 +391,7 @@ class CentroidalOcp:
 
     def _solver_options(self) -> dict:
         s = self.settings
-        common = {"expand": True, "print_time": False}
+        common = {"expand": not s.compiled, "print_time": False}
         if s.solver == "ipopt":
             return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
                                         "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": s.barrier_init,
@@ -700,7 +708,7 @@ class CentroidalOcp:
                             reference: np.ndarray) -> dict[str, np.ndarray]:
         """Point forces [N] reproducing each node's wrench in the exact cones
         (an SOCP); NaN where no distribution exists."""
-        from ..cwc import force_distribution
+        from ..cwc import ExactCwc
 
         weight = self.robot.mass * G0
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
@@ -713,10 +721,17 @@ class CentroidalOcp:
             normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
             mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
                                   for name, pts in points.items()])
-            distribution = force_distribution(wrench[k] * weight, stacked, normals, mus, reference_point=reference)
+            # the nodes of a phase, and of successive windows, share their contact set
+            key = stacked.tobytes() + normals.tobytes() + mus.tobytes() + reference.tobytes()
+            if key not in self._exact_cones:
+                if len(self._exact_cones) > 1024:
+                    self._exact_cones.clear()
+                self._exact_cones[key] = ExactCwc.from_arrays(stacked, normals, mus, reference_point=reference)
+            distribution = self._exact_cones[key].distribution(wrench[k] * weight)
             cursor = 0
             for name, pts in points.items():
-                forces[name][k] = np.nan if distribution is None else distribution[cursor:cursor + len(pts)]
+                forces[name][k] = np.nan if distribution is None else \
+                    distribution.forces_world[cursor:cursor + len(pts)]
                 cursor += len(pts)
         return forces
 

@@ -57,6 +57,11 @@ class OcpSettings:
             inertia correction, so 1e-6 ran into the iteration cap; at 1e-4
             they converge in 15 and 18 iterations, gaps 3e-10 and 8e-10, costs
             within 0.1 % of the 1e-6 iterate.
+        compiled: Evaluate the NLP's functions (Hessian of the Lagrangian,
+            Jacobians) as C compiled once per problem size and cached
+            (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
+            3x faster per iteration, at the price of one gcc run (seconds to
+            a minute) the first time a size is built on a machine.
         barrier_init: Initial barrier parameter of the interior-point solver
             (1e-3 halved the iterations of cold and warm-started solves
             against 1e-1 on the flat walk).
@@ -82,6 +87,7 @@ class OcpSettings:
     max_iterations: int = 200
     tolerance: float = 1e-4
     barrier_init: float = 1e-3
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if self.control not in CONTROLS:
