@@ -305,11 +305,21 @@ class CentroidalOcp:
         self._equality = equality
         self._index_layout()
         nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
-        options = self._solver_options()
-        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, options)
+        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
         if s.compiled:
-            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}")
-            self.solver = ca.nlpsol("centroidal_ocp", s.solver, str(library), options)
+            nlp = str(compiled_library(self.solver, f"centroidal_ocp_{s.solver}"))
+            self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
+        self._nlp = nlp
+        self._warm_solver: ca.Function | None = None
+
+    @property
+    def warm_solver(self) -> ca.Function:
+        """The solver with the warm-start barrier (built on first use: only
+        receding horizon needs it)."""
+        if self._warm_solver is None:
+            self._warm_solver = ca.nlpsol("centroidal_ocp_warm", self.settings.solver, self._nlp,
+                                          self._solver_options(self.settings.barrier_init_warm))
+        return self._warm_solver
 
     def _rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
         """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
@@ -389,19 +399,19 @@ class CentroidalOcp:
         self.gap_rows = np.concatenate(gap_rows)
         self.stage_path_sizes = [nx + nc] + [nc] * N
 
-    def _solver_options(self) -> dict:
+    def _solver_options(self, barrier_init: float) -> dict:
         s = self.settings
         common = {"expand": not s.compiled, "print_time": False}
         if s.solver == "ipopt":
             return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
-                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": s.barrier_init,
+                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": barrier_init,
                                         "sb": "yes"}}
         return {**common, "structure_detection": "manual", "N": self.intervals,
                 "nx": [self.stage_state_size] * (self.intervals + 1),
                 "nu": [self.control_size] * self.intervals + [self.force_size],
                 "ng": self.stage_path_sizes, "equality": self._equality, "debug": False,
                 "fatrop": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
-                           "mu_init": self.settings.barrier_init}}
+                           "mu_init": barrier_init}}
 
     # ------------------------------------------------------------------ parameters
     def _phase_cone(self, phase: ContactPhase):
@@ -636,10 +646,11 @@ class CentroidalOcp:
         args = dict(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if lam is not None:
             args["lam_g0"] = lam
+        solver = self.solver if warm_start is None else self.warm_solver
         solve_start = time.perf_counter()
-        result = self.solver(**args)
+        result = solver(**args)
         timings["solver_s"] = time.perf_counter() - solve_start
-        stats = self.solver.stats()
+        stats = solver.stats()
         primal = np.asarray(result["x"]).ravel()
         g = np.asarray(result["g"]).ravel()
         max_gap = float(np.max(np.abs(g[self.gap_rows]))) if len(self.gap_rows) else 0.0

@@ -57,6 +57,10 @@ class OcpSettings:
             inertia correction, so 1e-6 ran into the iteration cap; at 1e-4
             they converge in 15 and 18 iterations, gaps 3e-10 and 8e-10, costs
             within 0.1 % of the 1e-6 iterate.
+        barrier_init_warm: The same for warm-started solves (receding
+            horizon): the shifted iterate is nearly optimal, and on the flat
+            walk's 2 s windows 1e-5 took 5 iterations where 1e-3 took 7;
+            1e-6 stalled on some windows (97 iterations).
         compiled: Evaluate the NLP's functions (Hessian of the Lagrangian,
             Jacobians) as C compiled once per problem size and cached
             (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
@@ -87,6 +91,7 @@ class OcpSettings:
     max_iterations: int = 200
     tolerance: float = 1e-4
     barrier_init: float = 1e-3
+    barrier_init_warm: float = 1e-5
     compiled: bool = False
 
     def __post_init__(self) -> None:
