@@ -2,7 +2,7 @@
 
     python -m centroidal_lpg.run --scenario flat_walk [--robot talos] [--rate 100]
         [--horizon 2.0] [--control forces|wrench] [--bag bags/<name>]
-        [--closed-loop] [--realtime | --processes]
+        [--closed-loop] [--sim | --realtime | --processes]
 
 Default (stepped): every node in this process on a MultiThreadedExecutor,
 with sim time. The runner publishes ``/clock`` t_k = k / rate, waits until
@@ -13,6 +13,17 @@ solver allows. ``--realtime``: same process, wall clock, timers.
 ``--processes``: one process per node (wall clock), this process only
 watches ``lpg/status``. The run ends by itself after the plan's last tick
 and prints a summary read back from the bag.
+
+``--sim`` (stepped): the robot is simulated in MuJoCo (the sim node of
+:mod:`wb_ik.sim.node`) and the loop is closed: the lpg re-plans from the
+sim's ``centroidal_state_measured`` at every tick, the sim's controller
+tracks the lpg's ``centroidal_trajectory`` at 500 Hz. The physics owns time:
+the runner advances the sim node, whose ``/clock`` every other node
+follows, and ticks the lpg at the sim time. The sim's ``joint_states`` is
+remapped to ``sim/joint_states`` (the ik node's ``joint_states`` keeps its
+name: the IK's whole-body reference). After the plan the sim runs
+``SIM_SETTLE_S`` more; the summary adds fall, CoM tracking, foot slip and
+the real-time factor.
 """
 
 from __future__ import annotations
@@ -28,11 +39,19 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .bag.analysis import RunSummary, summarize_bag
 from .nodes.common import TOPIC_STATUS, default_ros_environment
 
 DELIVERY_TIMEOUT_S = 30.0
 """Longest wait for a message to cross DDS before the run is declared stuck [s]."""
+
+SIM_JOINT_STATES = "sim/joint_states"
+"""Where the sim node's measured joint states go (``joint_states`` is the IK's)."""
+
+SIM_SETTLE_S = 0.5
+"""Simulated time after the plan's end before a --sim run is judged [s]."""
 
 
 @dataclass
@@ -46,6 +65,7 @@ class RunOptions:
     control: str = "forces"
     bag: str = ""
     closed_loop: bool = False
+    sim: bool = False
     max_ticks: int = 0
     domain_id: int | None = None
     extra_nodes: list = field(default_factory=list)
@@ -83,7 +103,8 @@ class SteppedPipeline:
 
     Use as a context manager; :meth:`run_plan` ticks until the active plan is
     done. Tests use it directly (``submit`` / ``tick``) to publish plans
-    between ticks.
+    between ticks. With ``options.sim`` the sim node is in the loop and owns
+    ``/clock`` (see the module docstring).
     """
 
     def __init__(self, options: RunOptions, with_ik: bool | None = None) -> None:
@@ -94,7 +115,6 @@ class SteppedPipeline:
 
         from .nodes.common import QOS_LATCHED
         from .nodes.contact_sequence_node import ContactSequenceNode
-        from .nodes.lpg_node import LpgNode
         from .nodes.recorder_node import RecorderNode
 
         default_ros_environment()
@@ -103,18 +123,25 @@ class SteppedPipeline:
         rclpy.init(context=self.context, domain_id=options.domain_id)
         sim = Parameter("use_sim_time", value=True)
 
-        def params(**values):
-            return dict(context=self.context,
+        def params(cli_args: list[str] | None = None, **values):
+            return dict(context=self.context, cli_args=cli_args,
                         parameter_overrides=[sim] + [Parameter(k, value=v) for k, v in values.items()])
+        self._params = params
 
         self.runner = rclpy.create_node("runner", **params())
-        self.clock_publisher = self.runner.create_publisher(Clock, "/clock", QOS_LATCHED)
-        self._publish_clock(0.0)
+        self.sim = None
+        self.clock_publisher = None
+        if options.sim:
+            from wb_ik.sim.node import SimNode
+
+            self.sim = SimNode(**params(["--ros-args", "-r", f"joint_states:={SIM_JOINT_STATES}"],
+                                        robot=options.robot, use_timer=False, keep_log=True))
+        else:
+            self.clock_publisher = self.runner.create_publisher(Clock, "/clock", QOS_LATCHED)
+            self._publish_clock(0.0)  # latched: every node starts at 0 (sim time before any /clock is 0 too)
         self.recorder = RecorderNode(**params(bag=str(options.bag_path()), discovery_period=0.0))
         self.contact_sequence = ContactSequenceNode(**params(robot=options.robot))
-        self.lpg = LpgNode(**params(rate=float(options.rate), horizon=float(options.horizon),
-                                    control=options.control, robot=options.robot,
-                                    closed_loop=options.closed_loop, use_timer=False))
+        self.lpg = self._new_lpg()
         self.ik = None
         if with_ik is None:
             with_ik = _wb_ik_available()
@@ -127,7 +154,7 @@ class SteppedPipeline:
         self.viz = VizNode(**params(robot=options.robot, scenario=options.scenario))
         self.extra = [make(**params()) for make in options.extra_nodes]
         self.nodes = [self.runner, self.recorder, self.contact_sequence, self.lpg] \
-            + ([self.ik] if self.ik else []) + [self.viz] + self.extra
+            + ([self.ik] if self.ik else []) + [self.viz] + ([self.sim] if self.sim else []) + self.extra
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         for node in self.nodes:
             self.executor.add_node(node)
@@ -135,7 +162,19 @@ class SteppedPipeline:
         self._thread.start()
         self.time_s = 0.0
         self.ticks = 0
+        # Outputs sent so far, kept by the runner: a restarted lpg node counts from 0 again.
+        self.references_sent = 0
+        self.trajectories_sent = 0
+        self._retired: dict[str, int] = {}
         self._wait_for_graph()
+
+    def _new_lpg(self):
+        from .nodes.lpg_node import LpgNode
+
+        options = self.options
+        return LpgNode(**self._params(rate=float(options.rate), horizon=float(options.horizon),
+                                      control=options.control, robot=options.robot,
+                                      closed_loop=options.closed_loop or options.sim, use_timer=False))
 
     @property
     def counting_nodes(self) -> list:
@@ -143,6 +182,9 @@ class SteppedPipeline:
         return [n for n in self.nodes if hasattr(n, "published")]
 
     def _publish_clock(self, time_s: float) -> None:
+        if self.sim is not None:
+            self.sim.publish_clock()  # the physics owns time
+            return
         from rosgraph_msgs.msg import Clock
 
         from .nodes.conversions import time_to_msg
@@ -164,20 +206,22 @@ class SteppedPipeline:
         _wait(ready, f"the recorder to subscribe to {sorted(topics)}")
 
     def _published(self) -> dict[str, int]:
-        total: dict[str, int] = {}
+        total = dict(self._retired)
         for node in self.counting_nodes:
             for topic, count in node.published.items():
                 total[topic] = total.get(topic, 0) + count
         return total
 
     def settle(self) -> None:
-        """Wait until the IK consumed every reference and the recorder holds
-        every message published so far."""
+        """Wait until the IK (and the sim) consumed every reference and the
+        recorder holds every message published so far."""
         if self.ik is not None:
-            references = self.lpg.published.get("/centroidal_reference", 0)
-            _wait(lambda: self.ik.steps + self.ik.ignored >= references, "the IK to take the references")
+            _wait(lambda: self.ik.steps + self.ik.ignored >= self.references_sent, "the IK to take the references")
             joint_states = self.ik.published.get("/joint_states", 0)
             _wait(lambda: self.viz.frames >= joint_states, "the viz node to draw every joint state")
+        if self.sim is not None:
+            _wait(lambda: self.sim.trajectory_messages >= self.trajectories_sent,
+                  "the sim node to take the horizons")
 
         def recorded() -> bool:
             self.recorder.discover()
@@ -186,7 +230,16 @@ class SteppedPipeline:
         _wait(recorded, "the recorder to receive every message")
 
     def set_time(self, time_s: float) -> None:
-        """Advance sim time to ``time_s`` [s] and wait until every node sees it."""
+        """Advance sim time to ``time_s`` [s] and wait until every node sees it.
+
+        With the sim: the physics runs to ``time_s`` (publishing its
+        measurements every publish period) and its own time is the new time.
+        """
+        if self.sim is not None:
+            period = self.sim.publish_period
+            while self.sim.time_s < time_s - 0.5 * self.sim.simulator.timestep:
+                self.sim.advance(min(period, time_s - self.sim.time_s))
+            time_s = self.sim.time_s
         self.time_s = time_s
         self._publish_clock(time_s)
         target = int(round(time_s * 1e9))
@@ -199,25 +252,74 @@ class SteppedPipeline:
 
     def tick(self):
         """One lpg tick at the next k / rate; returns its TickReport."""
+        from .nodes.conversions import time_from_msg
+
+        # after an lpg outage the next tick is the first one not in the past
+        self.ticks = max(self.ticks, int(np.ceil(self.time_s * self.options.rate - 1e-6)))
         self.set_time(self.ticks / self.options.rate)
+        if self.sim is not None:
+            # closed loop: the lpg plans from the measurement taken at this very time
+            _wait(lambda: self.lpg._measured is not None
+                  and time_from_msg(self.lpg._measured.header.stamp) >= self.time_s - 1e-9,
+                  "the lpg node to receive the measured state")
         report = self.lpg.tick(self.time_s)
+        if report.published:
+            self.references_sent += 1
+            self.trajectories_sent += 1
         self.ticks += 1
         self.settle()
         return report
 
     def submit_scenario(self, name: str):
         """Publish a scenario through the contact_sequence node and wait until
-        the lpg node holds it."""
+        the lpg node (and the sim) hold it."""
         sequence = self.contact_sequence.submit_scenario(name)
         self.settle()
         if sequence is not None:
             _wait(lambda: self.lpg._pending is not None or (
                 self.lpg.active is not None and self.lpg.active.sequence.plan_id == sequence.plan_id),
                 "the lpg node to receive the sequence")
+            if self.sim is not None:
+                _wait(lambda: self.sim.sequence is not None and self.sim.sequence.plan_id == sequence.plan_id,
+                      "the sim node to receive the sequence")
+                self.sim.publish(self.sim.simulator.measure())  # standing on the first placements: the t = 0 state
+                self.settle()
         return sequence
 
+    def restart_lpg(self, outage_s: float = 0.0) -> float:
+        """Fault injection: destroy the lpg node and start a new one.
+
+        The new node gets the running plan from ``contact_sequence``
+        (transient local); with the sim, the physics then runs ``outage_s``
+        [s] with no lpg tick (the controller tracks the last horizon it got).
+
+        Returns:
+            Wall time to build the new node [s].
+        """
+        old = self.lpg
+        for topic, count in old.published.items():
+            self._retired[topic] = self._retired.get(topic, 0) + count
+        self.executor.remove_node(old)
+        self.nodes.remove(old)
+        old.destroy_node()
+        start = time.perf_counter()
+        self.lpg = self._new_lpg()
+        build_s = time.perf_counter() - start
+        self.nodes.insert(3, self.lpg)
+        self.executor.add_node(self.lpg)
+        self._wait_for_graph()
+        _wait(lambda: self.lpg._pending is not None, "the restarted lpg node to receive the running plan")
+        if outage_s > 0:
+            if self.sim is None:
+                self.set_time(self.time_s + outage_s)
+            else:
+                self.set_time(self.sim.time_s + outage_s)
+        self.settle()
+        return build_s
+
     def run_plan(self, progress: bool = True) -> None:
-        """Tick until the active plan is done (or ``max_ticks``)."""
+        """Tick until the active plan is done (or ``max_ticks``, or a fall in
+        the sim); with the sim, then simulate ``SIM_SETTLE_S`` more."""
         from tqdm import tqdm
 
         pending = self.lpg._pending
@@ -229,7 +331,13 @@ class SteppedPipeline:
             bar.update()
             if self.options.max_ticks and self.ticks >= self.options.max_ticks:
                 break
+            if self.sim is not None and self.sim.fell:
+                break
         bar.close()
+        if self.sim is not None and not self.sim.fell and self.sim.sequence is not None:
+            end = self.sim.start_s + self.sim.sequence.duration
+            self.set_time(max(self.time_s, end) + SIM_SETTLE_S)
+            self.settle()
 
     def close(self) -> Path:
         """Stop everything, finish the bag (also after a failed run); returns its path."""
@@ -273,6 +381,79 @@ def run_stepped(options: RunOptions) -> Path:
     finally:
         bag = pipeline.close()
     return bag
+
+
+@dataclass(frozen=True)
+class SimRunResult:
+    """How the simulated robot did in a ``--sim`` run.
+
+    Attributes:
+        metrics: :class:`wb_ik.sim.closed_loop.RunMetrics` of the physics log
+            (its CoM error is to the reference the controller tracked, i.e.
+            the lpg's latest horizon: the loop's tracking error).
+        survived: :func:`wb_ik.sim.closed_loop.survived` (no fall, every
+            touch-down within 5 cm of its placement, at rest over the last
+            support at the end).
+        fell: The robot fell.
+        fall_time_s: When [s] (nan if it did not).
+        sim_time_s: Simulated time [s].
+        wall_time_s: Wall time of the whole stepped loop (every node) [s].
+    """
+
+    metrics: object
+    survived: bool
+    fell: bool
+    fall_time_s: float
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time / wall time of the whole loop [-]."""
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("nan")
+
+    def format(self) -> str:
+        """Human-readable summary."""
+        m = self.metrics
+        verdict = (f"FELL at t = {self.fall_time_s:.2f} s" if self.fell else
+                   "walk completed" if self.survived else "did not fall, but not at rest on its footholds")
+        return "\n".join([
+            f"simulation: {verdict} ({self.sim_time_s:.2f} s simulated at {m.physics_rate:.0f} Hz, "
+            f"real-time factor {self.realtime_factor:.2f} for the whole loop)",
+            f"  CoM tracking error (measured vs lpg reference): max {1e3 * m.max_com_error:.1f} mm, "
+            f"final {1e3 * m.final_com_error:.1f} mm",
+            f"  foot slip in contact: max {1e3 * m.max_foot_slip:.1f} mm; touch-downs within "
+            f"{1e3 * m.max_placement_error:.1f} mm of their placements",
+            f"  end: CoM {1e3 * m.final_support_margin:.1f} mm inside the last support, "
+            f"moving at {1e3 * m.final_com_speed:.1f} mm/s"])
+
+
+def sim_result(pipeline: SteppedPipeline, wall_time_s: float) -> SimRunResult:
+    """Judge the simulated run of a ``--sim`` pipeline."""
+    from wb_ik.sim.closed_loop import metrics, survived
+
+    sim = pipeline.sim
+    log = sim.log
+    duration = sim.sequence.duration + SIM_SETTLE_S
+    log.wall_time_s = wall_time_s
+    result = metrics(log, sim.sequence, duration, sim.simulator.timestep)
+    sim_time = log.times[-1] - log.times[0] + sim.simulator.timestep
+    return SimRunResult(result, survived(result), log.fell, log.fall_time, sim_time, wall_time_s)
+
+
+def run_sim(options: RunOptions) -> tuple[Path, SimRunResult]:
+    """Stepped run with the robot in MuJoCo, closed loop; returns the bag
+    path and how the robot did."""
+    pipeline = SteppedPipeline(options)
+    try:
+        if pipeline.submit_scenario(options.scenario) is None:
+            raise SystemExit(f"scenario rejected: {pipeline.contact_sequence.rejected[-1]}")
+        start = time.perf_counter()
+        pipeline.run_plan()
+        result = sim_result(pipeline, time.perf_counter() - start)
+    finally:
+        bag = pipeline.close()
+    return bag, result
 
 
 def run_realtime(options: RunOptions) -> Path:
@@ -400,20 +581,31 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     parser.add_argument("--closed-loop", action="store_true",
                         help="lpg re-plans from centroidal_state_measured")
     mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--sim", action="store_true",
+                      help="stepped, the robot simulated in MuJoCo, closed loop (implies --closed-loop)")
     mode.add_argument("--realtime", action="store_true", help="wall clock, one process")
     mode.add_argument("--processes", action="store_true", help="one process per node, wall clock")
     args = parser.parse_args(argv)
     options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control, args.bag,
-                         args.closed_loop)
-    return options, "processes" if args.processes else "realtime" if args.realtime else "stepped"
+                         args.closed_loop or args.sim, args.sim)
+    mode = "processes" if args.processes else "realtime" if args.realtime else "sim" if args.sim else "stepped"
+    return options, mode
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run, print the summary; exit code 1 when a --sim robot did not complete its walk."""
     options, mode = parse_args(argv)
     start = time.perf_counter()
-    bag = {"stepped": run_stepped, "realtime": run_realtime, "processes": run_processes}[mode](options)
+    result: SimRunResult | None = None
+    if mode == "sim":
+        bag, result = run_sim(options)
+    else:
+        bag = {"stepped": run_stepped, "realtime": run_realtime, "processes": run_processes}[mode](options)
     summary: RunSummary = summarize_bag(bag)
     print(summary.format(f"{mode} run, {time.perf_counter() - start:.1f} s wall"))
+    if result is not None:
+        print(result.format())
+        return 0 if result.survived else 1
     return 0
 
 

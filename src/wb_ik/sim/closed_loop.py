@@ -185,7 +185,7 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
             log.effector_positions[name].append(positions[name])
             log.in_contact[name].append(name in measured.contact_wrenches)
             log.planned_contact[name].append(name in target.contacts)
-        if _fallen(measured, initial_height):
+        if fallen(measured, initial_height):
             log.fell = True
             log.fall_time = measured.time
             break
@@ -195,7 +195,9 @@ def run(simulator: Simulator, controller: TrackingController, reference: PlanRef
     return log
 
 
-def _fallen(measured: MeasuredState, initial_height: float) -> bool:
+def fallen(measured: MeasuredState, initial_height: float) -> bool:
+    """A fall: the CoM below ``FALL_HEIGHT_RATIO`` of ``initial_height`` [m],
+    or the base tilted more than ``FALL_TILT`` from the vertical."""
     quat = measured.q[3:7]
     # z axis of the base in the world: third column of R(quat).
     x, y, z, w = quat

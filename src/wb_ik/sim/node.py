@@ -39,6 +39,7 @@ from centroidal_lpg.nodes.conversions import (point_msg, sequence_from_msg, time
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.trajectory import CentroidalState
 
+from .closed_loop import RunLog, fallen
 from .controller import ControllerSettings, TrackingController, WholeBodyReference, standing_forces
 from .model import SimSettings
 from ..reference import quasi_static_reference
@@ -62,6 +63,9 @@ class SimNode(CountingNode):
             ``quasi_static`` (track the stand-in plan built here) [topic].
         use_timer (bool): Advance with a wall-clock timer [true].
         world_frame (str): Frame of the outputs [world].
+        keep_log (bool): Record every physics step in :attr:`log` (a
+            :class:`RunLog`, for :func:`closed_loop.metrics`) [false: a
+            node left running would grow without bound].
     """
 
     def __init__(self, **node_options) -> None:
@@ -73,6 +77,7 @@ class SimNode(CountingNode):
         self.plan_source = str(self.declare_parameter("plan_source", "topic").value)
         use_timer = bool(self.declare_parameter("use_timer", True).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
+        keep_log = bool(self.declare_parameter("keep_log", False).value)
         if self.plan_source not in PLAN_SOURCES:
             raise ValueError(f"plan_source '{self.plan_source}' is not one of {PLAN_SOURCES}")
         self.robot = load_robot(robot_name)
@@ -88,6 +93,10 @@ class SimNode(CountingNode):
         self.torque = np.zeros(len(mj.joint_names))
         self.pushes_received = 0
         self.trajectories_received = 0
+        self.trajectory_messages = 0
+        self.log: RunLog | None = RunLog() if keep_log else None
+        self.fell = False
+        self._initial_height = self.simulator.measure().centroidal.com[2]
         self.joint_publisher = self.create_publisher(JointState, "joint_states", QOS_STREAM)
         self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE, QOS_STREAM)
         self.measured_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_MEASURED, QOS_STREAM)
@@ -115,6 +124,7 @@ class SimNode(CountingNode):
             # Nothing has moved yet: stand on the plan's first placements.
             self.q_posture = initial_configuration(self.robot, sequence)
             self.simulator.reset(self.q_posture)
+            self._initial_height = self.simulator.measure().centroidal.com[2]
         self.sequence, self.start_s = sequence, start_s
         if self.plan_source == "quasi_static":
             trajectory = quasi_static_reference(self.robot, sequence)
@@ -124,6 +134,7 @@ class SimNode(CountingNode):
         self.get_logger().info(f"plan {sequence.plan_id}: {len(sequence.phases)} phases from t = {start_s:.3f} s")
 
     def _on_trajectory(self, msg: CentroidalTrajectoryMsg) -> None:
+        self.trajectory_messages += 1  # every message, taken or not (the stepped runner waits for them)
         if self.sequence is None or msg.plan_id != self.sequence.plan_id or not msg.knots:
             return
         trajectory = trajectory_from_msg(msg, self.start_s, self.robot.mass)
@@ -155,12 +166,43 @@ class SimNode(CountingNode):
         steps = max(1, int(round(duration_s / self.simulator.timestep)))
         for _ in range(steps):
             measured = self.simulator.measure()
-            output = self.controller.compute(measured.q, measured.v, self._reference(measured))
+            reference = self._reference(measured)
+            output = self.controller.compute(measured.q, measured.v, reference)
             self.torque = output.torque
+            if self.log is not None:
+                self._record(measured, reference, output.saturated)
+            self.fell = self.fell or fallen(measured, self._initial_height)
             self.simulator.step(output.torque)
         measured = self.simulator.measure()
         self.publish(measured)
         return measured
+
+    def _record(self, measured: MeasuredState, reference: WholeBodyReference, saturated: bool) -> None:
+        log = self.log
+        positions = self.simulator.effector_positions()
+        log.times.append(measured.time)
+        log.com.append(measured.centroidal.com)
+        log.com_velocity.append(measured.centroidal.com_velocity)
+        # The reference being tracked is the LPG's latest horizon: the error
+        # to it is the tracking error of the loop.
+        log.com_planned.append(reference.centroidal.com)
+        log.com_original.append(reference.centroidal.com)
+        log.q.append(measured.q)
+        log.v.append(measured.v)
+        log.torque_saturated.append(saturated)
+        for name, position in positions.items():
+            if name not in log.effector_positions:
+                log.contact_points[name] = self.robot.config.effectors[name].points_in_contact_frame
+                log.effector_positions[name], log.in_contact[name], log.planned_contact[name] = [], [], []
+            log.effector_positions[name].append(position)
+            log.in_contact[name].append(name in measured.contact_wrenches)
+            log.planned_contact[name].append(name in reference.contacts)
+        if self.fell and not log.fell:
+            log.fell, log.fall_time = True, measured.time
+
+    def publish_clock(self) -> None:
+        """Publish the simulation time on ``/clock``."""
+        self.clock_publisher.publish(Clock(clock=time_to_msg(self.time_s)))
 
     def publish(self, measured: MeasuredState) -> None:
         """Publish one measurement (joint states, base pose, centroidal state, clock)."""
@@ -177,7 +219,7 @@ class SimNode(CountingNode):
         base.pose.orientation.z, base.pose.orientation.w = float(z), float(w)
         self.base_publisher.publish(base)
         self.measured_publisher.publish(self._measured_msg(measured))
-        self.clock_publisher.publish(Clock(clock=stamp))
+        self.publish_clock()
 
     def _measured_msg(self, measured: MeasuredState) -> CentroidalStateMsg:
         state = measured.centroidal
