@@ -34,13 +34,17 @@ EXTENT_CAP = 1e6
 """Upper bound on ray extents (relative to ``||w0||``): larger means unbounded."""
 
 
-def _solve(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, cones):
+def _solver(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, cones) -> clarabel.DefaultSolver:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    settings.presolve_enable = False  # keeps the data updatable (``update(b=...)``)
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
-    solver = clarabel.DefaultSolver(_csc(cost_quadratic), cost_linear, _csc(constraint_matrix), constraint_vector,
-                                    cones, settings)
-    solution = solver.solve()
+    return clarabel.DefaultSolver(_csc(cost_quadratic), cost_linear, _csc(constraint_matrix), constraint_vector,
+                                  cones, settings)
+
+
+def _solve(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, cones):
+    solution = _solver(cost_quadratic, cost_linear, constraint_matrix, constraint_vector, cones).solve()
     return solution, solution.status == clarabel.SolverStatus.Solved
 
 
@@ -84,6 +88,7 @@ class ExactCwc:
         self._least_norm = np.linalg.pinv(self.wrench_map)
         self._distribution_matrices = (sparse.csc_matrix(np.eye(3 * n)),
                                        sparse.csc_matrix(np.vstack([self.wrench_map, -self.cone_rows])))
+        self._distribution_solver: clarabel.DefaultSolver | None = None  # set up once, then only b changes
 
     @classmethod
     def from_arrays(cls, points_world, normals_world, mu, reference_point=None) -> "ExactCwc":
@@ -151,10 +156,14 @@ class ExactCwc:
         # program's optimum (no cone is active): one product instead of an SOCP.
         forces = self._least_norm @ target * norm
         if self._cone_violation(forces) > tol * norm:
-            quadratic, matrix = self._distribution_matrices
             vector = np.concatenate([target, np.zeros(size)])
-            solution, solved = _solve(quadratic, np.zeros(size), matrix, vector, self.cones)
-            if not solved:
+            if self._distribution_solver is None:
+                quadratic, matrix = self._distribution_matrices
+                self._distribution_solver = _solver(quadratic, np.zeros(size), matrix, vector, self.cones)
+            else:
+                self._distribution_solver.update(b=vector)
+            solution = self._distribution_solver.solve()
+            if solution.status != clarabel.SolverStatus.Solved:
                 return None
             forces = np.asarray(solution.x) * norm
             if self._cone_violation(forces) > tol * norm:

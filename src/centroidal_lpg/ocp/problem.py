@@ -732,13 +732,17 @@ class CentroidalOcp:
             normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
             mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
                                   for name, pts in points.items()])
-            # the nodes of a phase, and of successive windows, share their contact set
-            key = stacked.tobytes() + normals.tobytes() + mus.tobytes() + reference.tobytes()
+            # the nodes of a phase, and of successive windows, share their contact set: its cone
+            # (about the points' centroid, not the window's reference) is built once
+            key = stacked.tobytes() + normals.tobytes() + mus.tobytes()
             if key not in self._exact_cones:
                 if len(self._exact_cones) > 1024:
                     self._exact_cones.clear()
-                self._exact_cones[key] = ExactCwc.from_arrays(stacked, normals, mus, reference_point=reference)
-            distribution = self._exact_cones[key].distribution(wrench[k] * weight)
+                self._exact_cones[key] = ExactCwc.from_arrays(stacked, normals, mus,
+                                                              reference_point=stacked.mean(axis=0))
+            cone = self._exact_cones[key]
+            transfer = _wrench_transfer(reference - cone.contacts.reference_point)
+            distribution = cone.distribution(transfer @ wrench[k] * weight)
             cursor = 0
             for name, pts in points.items():
                 forces[name][k] = np.nan if distribution is None else \
