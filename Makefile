@@ -66,7 +66,7 @@ browser-deps:
 
 # The paper's experiments (docs/experiments.md): Table I, Table II (debris; resumes from its
 # records), Fig. 2/3/5/6 (proxy), 8 (CWC), 9, 10, 11 and README.md into tests/benchmarks/results/paper/.
-# `make paper QUICK=1`: 50 debris per set, fewer samples, into tests/benchmarks/results/paper/quick/.
+# `make paper QUICK=1`: 5 debris per set, fewer samples, into tests/benchmarks/results/paper/quick/.
 PAPER_OUT := tests/benchmarks/results/paper$(if $(QUICK),/quick,)
 paper: setup
 	mkdir -p $(PAPER_OUT)

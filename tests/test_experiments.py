@@ -7,7 +7,8 @@ import pytest
 import yaml
 
 from centroidal_lpg.experiments.debris import FOOT_Y, RANGES, STONE_COUNT, debris_dict, debris_scenario, sample_offsets
-from centroidal_lpg.experiments.debris_run import FORMULATIONS, ik_failure_kinds, summarize, work_items
+from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, ik_failure_kinds, matching, summarize,
+                                                   work_items)
 from centroidal_lpg.experiments.scenarios import BUILDERS
 from centroidal_lpg.scenario import load_scenario, scenario_from_dict, scenario_path
 
@@ -148,11 +149,11 @@ def test_summarize_schema_and_counts():
         {"set": "simple", "seed": 0, "results": {
             "FWC": {"ocp_success": True, "ik_success": True, "solve_s": 1.0, "iterations": 10},
             "CWC": {"ocp_success": True, "ik_success": False, "ik_reasons": ["ik_torque"], "solve_s": 2.0,
-                    "iterations": 12},
+                    "iterations": 12, "ik_s": 1.0},
             "LWC": {"ocp_success": False, "ik_success": False, "reason": "lwc_too_large"}}},
         {"set": "simple", "seed": 1, "results": {
             "FWC": {"ocp_success": False, "ik_success": False, "reason": "ocp_1", "solve_s": 3.0, "iterations": 200},
-            "CWC": {"ocp_success": True, "ik_success": True, "solve_s": 4.0, "iterations": 14},
+            "CWC": {"ocp_success": True, "ik_success": True, "solve_s": 4.0, "iterations": 14, "ik_s": 2.0},
             "LWC": {"ocp_success": True, "ik_success": True, "solve_s": 5.0, "iterations": 20}}}]
     summary = summarize(records, requested=2)
     for set_name in ("simple", "difficult"):
@@ -164,8 +165,19 @@ def test_summarize_schema_and_counts():
     cwc = summary["simple"]["CWC"]
     assert cwc["n"] == 2 and cwc["ocp_success"] == 1.0 and cwc["ik_success"] == 0.5
     assert cwc["failures"] == {"ik_torque": 1} and cwc["solve_s"]["median"] == pytest.approx(3.0)
+    assert cwc["ik_s_median"] == pytest.approx(1.5) and summary["simple"]["LWC"]["ik_s_median"] is None
     assert summary["simple"]["LWC"]["failures"] == {"lwc_too_large": 1}
     assert summary["simple"]["FWC"]["failures"] == {"ocp_1": 1}
+
+
+def test_records_of_another_config_are_not_resumed():
+    ours, theirs = DebrisConfig(), DebrisConfig(solver="fatrop", tolerance=1e-3)
+    assert ours.key != theirs.key and ours.key["solver"] == "ipopt"
+    records = [{"set": "simple", "seed": 0, "config": theirs.key, "results": {}},
+               {"set": "simple", "seed": 0, "results": {}},  # written before records carried their config
+               {"set": "simple", "seed": 1, "config": ours.key, "results": {}}]
+    assert [r["seed"] for r in matching(records, ours)] == [1]
+    assert [r["seed"] for r in matching(records, theirs)] == [0]
 
 
 def test_ik_failure_kinds_from_messages():

@@ -27,6 +27,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 RESULTS = Path("tests/benchmarks/results")
 PAPER = RESULTS / "paper"
+QUICK_DEBRIS = 5
+"""Debris scenarios per set of a ``--quick`` run (~25 s each on one core: a few minutes)."""
 
 
 def _out(args: argparse.Namespace) -> Path:
@@ -60,27 +62,35 @@ def run_table1(args: argparse.Namespace, out: Path):
 
 
 def run_table2(args: argparse.Namespace, out: Path) -> dict:
-    from .debris_run import DebrisConfig, read_records, run_debris
+    from .debris_run import read_records, run_debris
 
-    count = args.n or (50 if args.quick else 1000)
+    count = args.n or (QUICK_DEBRIS if args.quick else 1000)
     records_path = out / "debris_records.jsonl"
     start = time.perf_counter()
-    run_debris(count, records_path, DebrisConfig(with_ik=not args.no_ik), workers=args.workers,
-               resume=not args.no_resume)
+    run_debris(count, records_path, _debris_config(args), workers=args.workers, resume=not args.no_resume)
     print(f"debris: {time.perf_counter() - start:.0f} s")
     return write_summary(args, out, count, read_records(records_path))
 
 
+def _debris_config(args: argparse.Namespace):
+    from .debris_run import DebrisConfig
+
+    return DebrisConfig(with_ik=not args.no_ik)
+
+
 def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict]) -> dict:
-    from .debris_run import summarize
+    """debris.json from the records made with this command's debris config."""
+    from .debris_run import matching, summarize
     from .report import table2_markdown
 
+    config = _debris_config(args)
+    records = [r for r in matching(records, config) if r["seed"] < requested]
     summary = summarize(records, requested)
     per_set = {s: summary[s]["CWC"]["n"] for s in ("simple", "difficult")}
     spent = [sum(r.get("solve_s", 0.0) + r.get("ik_s", 0.0) for r in record["results"].values())
              for record in records]
     summary["_meta"] = {"requested_per_set": requested, "n_per_set": per_set, "machine": _machine(),
-                        "workers": args.workers,
+                        "workers": args.workers, "config": config.key,
                         "scenario_s_mean": float(sum(spent) / len(spent)) if spent else None,
                         "records": str(out / "debris_records.jsonl"),
                         "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
@@ -124,7 +134,7 @@ def run_paper(args: argparse.Namespace) -> None:
     out = _out(args)
     cells = run_table1(args, out)
     if args.skip_debris:
-        requested = args.n or (50 if args.quick else 1000)
+        requested = args.n or (QUICK_DEBRIS if args.quick else 1000)
         debris = write_summary(args, out, requested, read_records(out / "debris_records.jsonl"))
     else:
         debris = run_table2(args, out)
@@ -139,8 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.experiments", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "figures", "readme", "paper"])
-    parser.add_argument("--quick", action="store_true", help="reduced run (50 debris per set, fewer repeats)")
-    parser.add_argument("--n", type=int, default=None, help="debris scenarios per set (default 1000, quick 50)")
+    parser.add_argument("--quick", action="store_true", help=f"reduced run ({QUICK_DEBRIS} debris per set, fewer repeats)")
+    parser.add_argument("--n", type=int, default=None, help=f"debris scenarios per set (default 1000, quick {QUICK_DEBRIS})")
     parser.add_argument("--workers", type=int, default=2, help="debris processes")
     parser.add_argument("--no-ik", action="store_true", help="debris: centroidal only")
     parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
@@ -163,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "summarize":
         from .debris_run import read_records
 
-        write_summary(args, out, args.n or (50 if args.quick else 1000), read_records(out / "debris_records.jsonl"))
+        write_summary(args, out, args.n or (QUICK_DEBRIS if args.quick else 1000),
+                      read_records(out / "debris_records.jsonl"))
     elif args.command == "figures":
         run_figures(args, out)
     elif args.command == "readme":

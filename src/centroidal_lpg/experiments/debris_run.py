@@ -14,7 +14,7 @@ import json
 import os
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Iterable
@@ -39,10 +39,15 @@ class DebrisConfig:
             atan(0.3) = 0.29 rad could hold the robot at rest (the ranges
             reach 0.49 rad combined), so most debris would be infeasible
             whatever the formulation.
-        tolerance: Solver tolerance. Feasibility is checked independently
-            (:func:`check_consistency`); on tilted stones fatrop stalls with
-            a dual infeasibility of ~1e-3-1e-2 at a feasible point, so the
-            default 1e-6 would count those as failures.
+        solver: NLP solver of the three OCPs. ``ipopt``, by measurement: on
+            tilted stones fatrop and ipopt take identical iterates until the
+            barrier parameter first drops below 1e-3 (~25 iterations); from
+            there ipopt takes unregularised Newton steps and converges within
+            a few iterations, while fatrop's inertia correction adds a primal
+            regularisation of ~1e3 at every iteration, so its dual residual
+            decays by ~1 % per iteration and half the CWC and most LWC solves hit the
+            iteration cap at a feasible point (docs/experiments.md).
+        tolerance: Solver tolerance (the OCP's default 1e-4).
         timing: Phase durations of every crossing.
         intervals_per_second: OCP shooting intervals per second of motion.
         ik_dt: Control period of the whole-body IK [s].
@@ -51,23 +56,30 @@ class DebrisConfig:
     """
 
     friction: float | None = 0.7
-    tolerance: float = 1e-3
+    solver: str = "ipopt"
+    tolerance: float = 1e-4
     timing: DebrisTiming = DebrisTiming()
     intervals_per_second: float = 10.0
     ik_dt: float = 0.005
     with_ik: bool = True
     stones: int = 12
 
+    @property
+    def key(self) -> dict[str, Any]:
+        """JSON form stored in every record: a run resumes only records of the same config."""
+        return json.loads(json.dumps(asdict(self)))
 
-def formulation_settings(name: str, tolerance: float = 1e-6):
+
+def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt"):
     """OcpSettings of a formulation (FWC, CWC or LWC)."""
     from ..ocp import OcpSettings
 
     if name == "FWC":
-        return OcpSettings(control="forces", tolerance=tolerance)
+        return OcpSettings(control="forces", tolerance=tolerance, solver=solver)
     if name == "CWC":
-        return OcpSettings(control="wrench", tolerance=tolerance)
-    return OcpSettings(control="wrench", wrench_cone="linear", linear_cone_rows=LINEAR_CONE_ROWS, tolerance=tolerance)
+        return OcpSettings(control="wrench", tolerance=tolerance, solver=solver)
+    return OcpSettings(control="wrench", wrench_cone="linear", linear_cone_rows=LINEAR_CONE_ROWS,
+                       tolerance=tolerance, solver=solver)
 
 
 def intervals_for(duration: float, phases: int, per_second: float) -> int:
@@ -100,8 +112,8 @@ class DebrisWorker:
 
         key = (formulation, intervals)
         if key not in self._ocps:
-            self._ocps[key] = CentroidalOcp(self.robot, formulation_settings(formulation, self.config.tolerance),
-                                            intervals)
+            settings = formulation_settings(formulation, self.config.tolerance, self.config.solver)
+            self._ocps[key] = CentroidalOcp(self.robot, settings, intervals)
         return self._ocps[key]
 
     def ik(self):
@@ -117,7 +129,7 @@ class DebrisWorker:
         from ..exceptions import PlanError
         from .consistency import check_consistency
 
-        record: dict[str, Any] = {"set": set_name, "seed": seed, "results": {}}
+        record: dict[str, Any] = {"set": set_name, "seed": seed, "config": self.config.key, "results": {}}
         try:
             sequence = debris_scenario(set_name, seed, self.config.timing, self.config.friction,
                                        self.config.stones).sequence
@@ -131,11 +143,14 @@ class DebrisWorker:
                 ocp = self.ocp(formulation, intervals)
                 solution = ocp.solve(sequence)
                 result.update(converged=solution.converged, status=solution.status,
-                              iterations=solution.iterations, solve_s=solution.solve_time_s)
+                              iterations=solution.iterations, solve_s=solution.solve_time_s,
+                              setup_s=solution.timings["parameters_s"])
                 if not solution.converged:
                     result["reason"] = f"ocp_{solution.status}"
                 else:
+                    start = time.perf_counter()
                     check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+                    result["check_s"] = time.perf_counter() - start
                     result.update(missing_nodes=check.missing_nodes, cone_violation=check.cone_violation,
                                   force_residual=check.force_residual, torque_residual=check.torque_residual)
                     result["ocp_success"] = check.consistent
@@ -202,7 +217,7 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     records_path = Path(records_path)
     records_path.parent.mkdir(parents=True, exist_ok=True)
     items = work_items(count, sets)
-    done = {(r["set"], r["seed"]): r for r in read_records(records_path)} if resume else {}
+    done = {(r["set"], r["seed"]): r for r in matching(read_records(records_path), config)} if resume else {}
     if not resume:
         records_path.write_text("")
     todo = [item for item in items if item not in done]
@@ -233,6 +248,11 @@ def read_records(path: Path) -> list[dict]:
     return records
 
 
+def matching(records: list[dict], config: DebrisConfig) -> list[dict]:
+    """The records made with ``config`` (a records file may hold older runs' records too)."""
+    return [r for r in records if r.get("config") == config.key]
+
+
 def summarize(records: list[dict], requested: int | None = None) -> dict[str, Any]:
     """debris.json: per set and formulation, n, success rates, failure counts, solve times.
 
@@ -255,6 +275,7 @@ def summarize(records: list[dict], requested: int | None = None) -> dict[str, An
                 for kind in result.get("ik_reasons", []):
                     failures[kind] = failures.get(kind, 0) + 1
             solve = np.array([r["solve_s"] for r in results if "solve_s" in r])
+            ik_time = [r["ik_s"] for r in results if "ik_s" in r]
             ocp_ok = sum(bool(r.get("ocp_success")) for r in results)
             torque_over = sum(bool(r.get("ik_torque_over_limit")) for r in results)
             ik_ok = sum(bool(r.get("ik_success")) for r in results)
@@ -267,6 +288,7 @@ def summarize(records: list[dict], requested: int | None = None) -> dict[str, An
                 "ik_torque_over_limit": torque_over,
                 "solve_s": {"median": float(np.median(solve)) if len(solve) else None,
                             "p90": float(np.percentile(solve, 90)) if len(solve) else None},
+                "ik_s_median": float(np.median(ik_time)) if ik_time else None,
                 "iterations_median": float(np.median([r["iterations"] for r in results if "iterations" in r]))
                 if any("iterations" in r for r in results) else None,
             }

@@ -60,6 +60,14 @@ def table2_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _config_text(config: dict | None) -> str:
+    """The debris settings of a summary's records, in words."""
+    if not config:
+        return "(not recorded)"
+    return (f"stones' friction {config['friction']}, {config['solver']} at tolerance {config['tolerance']:g}, "
+            f"IK at {1000 * config['ik_dt']:g} ms")
+
+
 def write_readme(out: Path, table1_rows: list[dict] | None, debris: dict | None, notes: list[str]) -> Path:
     """Write ``out/README.md`` from the tables and the PNGs found in ``out``."""
     out = Path(out)
@@ -87,7 +95,7 @@ def write_readme(out: Path, table1_rows: list[dict] | None, debris: dict | None,
                   "every node (forces exist, in their exact cones, reproducing the centroidal dynamics); IK "
                   "success = the whole-body IK tracks within config/ik.yaml's tolerances without QP failure "
                   "or joint-limit violation (torques over the effort limits are counted apart, "
-                  "`ik_torque_over_limit`). Debris settings: stones' friction 0.7, solver tolerance 1e-3, "
+                  "`ik_torque_over_limit`). Debris settings: " + _config_text(meta.get("config")) + ", "
                   "x sampled as a stride (consecutive stones x/2 apart).", ""]
     else:
         parts.append("(not run: `python -m centroidal_lpg.experiments table2`)")
