@@ -52,25 +52,32 @@ def walk(steps: int, stride: float = 0.25) -> ContactSequence:
 def solve_timed(ocp: CentroidalOcp, sequence: ContactSequence, repeats: int) -> dict:
     """Median over ``repeats`` cold solves (the first one warms caches)."""
     ocp.solve(sequence)
-    times, solution = [], None
+    times, solver_times, solution = [], [], None
     for _ in range(repeats):
         solution = ocp.solve(sequence)
         times.append(solution.solve_time_s)
+        solver_times.append(solution.timings["solver_s"])
     total = float(np.median(times))
-    return {"total_s": total, "iterations": solution.iterations, "converged": solution.converged,
-            "per_iteration_s": total / max(solution.iterations, 1), "max_gap": solution.max_gap}
+    return {"total_s": total, "solver_s": float(np.median(solver_times)), "iterations": solution.iterations,
+            "converged": solution.converged, "per_iteration_s": total / max(solution.iterations, 1),
+            "max_gap": solution.max_gap}
 
 
 def table1(robot, repeats: int) -> list[dict]:
+    """Each row compiled (the reported numbers) and interpreted (SX virtual
+    machine), measured back to back."""
     rows = []
     cases = [("flat_walk", "wrench"), ("flat_walk", "forces")] + list(PAPER_TABLE1)
     for name, control in tqdm(cases, desc="Table I"):
         if not scenario_path(name).is_file():
             continue
         sequence = load_scenario(name).sequence
-        ocp = CentroidalOcp(robot, OcpSettings(control=control), intervals_for(sequence))
+        interpreted = CentroidalOcp(robot, OcpSettings(control=control), intervals_for(sequence))
+        baseline = solve_timed(interpreted, sequence, repeats)
+        ocp = CentroidalOcp(robot, OcpSettings(control=control, compiled=True), intervals_for(sequence))
         row = {"experiment": name, "control": control, "motion_s": sequence.duration,
-               "intervals": ocp.intervals, "build_s": ocp.build_time_s, **solve_timed(ocp, sequence, repeats)}
+               "intervals": ocp.intervals, "build_s": ocp.build_time_s, **solve_timed(ocp, sequence, repeats),
+               "interpreted_total_s": baseline["total_s"], "interpreted_iterations": baseline["iterations"]}
         row["per_iteration_per_motion_s"] = row["per_iteration_s"] / sequence.duration
         paper = PAPER_TABLE1.get((name, control))
         if paper:
@@ -84,25 +91,26 @@ def scaling(robot, phase_counts: list[int]) -> list[dict]:
     rows = []
     for phases in tqdm(phase_counts, desc="Fig. 10 scaling"):
         sequence = walk(max((phases - 1) // 2, 1))
-        ocp = CentroidalOcp(robot, OcpSettings(control="wrench"), 3 * len(sequence.phases) + 2)
+        ocp = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 3 * len(sequence.phases) + 2)
         result = solve_timed(ocp, sequence, 1)
         rows.append({"phases": len(sequence.phases), "intervals": ocp.intervals, **result})
     return rows
 
 
-def horizon(robot, horizon_s: float, tick_s: float) -> dict:
+def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True) -> dict:
     sequence = load_scenario("flat_walk").sequence
-    mpc = RecedingHorizon(robot, OcpSettings(control="wrench"), horizon_s)
+    mpc = RecedingHorizon(robot, OcpSettings(control="wrench", compiled=compiled), horizon_s)
     mpc.set_sequence(sequence)
     mpc.step(0.0)
     times, iterations, fallbacks = [], [], 0
     ticks = np.arange(tick_s, sequence.duration + 1e-9, tick_s)
-    for t in tqdm(ticks, desc="receding horizon"):
+    for t in tqdm(ticks, desc=f"receding horizon ({'compiled' if compiled else 'interpreted'})"):
         result = mpc.step(float(t))
         times.append(result.solve_time_s)
         iterations.append(result.iterations)
         fallbacks += result.fallback
-    return {"horizon_s": horizon_s, "intervals": mpc.ocp.intervals, "tick_s": tick_s, "ticks": len(times),
+    return {"horizon_s": horizon_s, "compiled": compiled, "intervals": mpc.ocp.intervals, "tick_s": tick_s,
+            "ticks": len(times),
             "median_s": float(np.median(times)), "p99_s": float(np.percentile(times, 99)),
             "median_iterations": float(np.median(iterations)), "fallbacks": int(fallbacks)}
 
@@ -175,26 +183,32 @@ def main() -> None:
     results["table1"] = table1(robot, repeats)
     sequence = load_scenario("flat_walk").sequence
     intervals = intervals_for(sequence)
-    ocp = CentroidalOcp(robot, OcpSettings(control="wrench"), intervals)
+    ocp = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), intervals)
     ocp.solve(sequence)
     ours = ocp.solve(sequence)
     baseline = collocation_baseline(robot, sequence, intervals, ours)
     results["baseline"] = {"scenario": "flat_walk", "ours_s": ours.solve_time_s, **baseline,
                            "ratio": baseline["baseline_s"] / ours.solve_time_s}
-    results["horizon"] = horizon(robot, 2.0, 0.1 if args.quick else 0.05)
+    tick = 0.1 if args.quick else 0.05
+    results["horizon"] = horizon(robot, 2.0, tick)
+    results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False)
     results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2))
     print(f"\nTable I (load average {results['machine']['load_average'][0]:.1f} on "
           f"{results['machine']['cpu_count']} cores)")
-    print(f"{'experiment':18} {'control':7} {'motion':>7} {'total':>8} {'iter':>5} {'per it':>8} {'paper':>7} {'x':>6}")
+    print(f"{'experiment':18} {'control':7} {'motion':>7} {'total':>8} {'solver':>8} {'iter':>5} {'per it':>8} "
+          f"{'interp.':>8} {'paper':>7} {'x':>6}")
     for row in results["table1"]:
         print(f"{row['experiment']:18} {row['control']:7} {row['motion_s']:6.1f}s {row['total_s']:7.3f}s "
-              f"{row['iterations']:5d} {row['per_iteration_s'] * 1e3:6.1f}ms "
+              f"{row['solver_s']:7.3f}s {row['iterations']:5d} {row['per_iteration_s'] * 1e3:6.1f}ms "
+              f"{row['interpreted_total_s']:7.3f}s "
               f"{row.get('paper_total_s', float('nan')):6.2f}s {row.get('speedup_vs_paper', float('nan')):5.1f}")
-    h = results["horizon"]
-    print(f"\nReceding horizon {h['horizon_s']} s: median {h['median_s'] * 1e3:.1f} ms, "
-          f"p99 {h['p99_s'] * 1e3:.1f} ms over {h['ticks']} ticks, {h['fallbacks']} fallbacks")
+    for key in ("horizon", "horizon_interpreted"):
+        h = results[key]
+        print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}): "
+              f"median {h['median_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms over {h['ticks']} ticks, "
+              f"{h['median_iterations']:.0f} iterations, {h['fallbacks']} fallbacks")
     b = results["baseline"]
     print(f"Baseline Opti+IPOPT collocation: {b['baseline_s']:.3f} s vs ours {b['ours_s']:.3f} s "
           f"(x{b['ratio']:.1f}), CoM RMS difference {b['com_rms_difference_m'] * 1e3:.1f} mm")

@@ -75,21 +75,24 @@ default tolerance: fatrop reaches a feasible point with a stalled objective,
 and only the dual infeasibility keeps decreasing slowly (docs/experiments.md)."""
 
 
-def table1(robot, repeats: int = 1, progress: bool = True) -> list[TimedSolve]:
+def table1(robot, repeats: int = 1, progress: bool = True, compiled: bool = True) -> list[TimedSolve]:
     """Every Table I cell: Exp. 1 (wrench, forces), Exp. 2 and Exp. 3 (wrench),
-    with the default settings; a cell that does not converge is solved again
-    at ``RELAXED_TOLERANCE`` (an extra row with ``tolerance`` set)."""
+    with the default settings and compiled NLP functions (``OcpSettings.compiled``;
+    the first run on a machine spends a few minutes in gcc); a cell that does
+    not converge is solved again at ``RELAXED_TOLERANCE`` (an extra row with
+    ``tolerance`` set)."""
     from tqdm import tqdm
 
     from ..ocp import OcpSettings
 
     cells = []
     for name, control in tqdm(list(PAPER_TABLE1), desc="Table I", disable=not progress):
-        cell = solve_scenario(robot, name, control, repeats)
+        cell = solve_scenario(robot, name, control, repeats, compiled=compiled)
         cell.row["tolerance"] = OcpSettings().tolerance
+        cell.row["compiled"] = compiled
         cells.append(cell)
         if not cell.solution.converged:
-            relaxed = solve_scenario(robot, name, control, repeats, tolerance=RELAXED_TOLERANCE)
+            relaxed = solve_scenario(robot, name, control, repeats, tolerance=RELAXED_TOLERANCE, compiled=compiled)
             relaxed.row["tolerance"] = RELAXED_TOLERANCE
             cells.append(relaxed)
     return cells
