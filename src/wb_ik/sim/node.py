@@ -169,9 +169,9 @@ class SimNode(CountingNode):
             reference = self._reference(measured)
             output = self.controller.compute(measured.q, measured.v, reference)
             self.torque = output.torque
+            self.fell = self.fell or fallen(measured, self._initial_height)
             if self.log is not None:
                 self._record(measured, reference, output.saturated)
-            self.fell = self.fell or fallen(measured, self._initial_height)
             self.simulator.step(output.torque)
         measured = self.simulator.measure()
         self.publish(measured)
