@@ -16,8 +16,10 @@ SCENARIO ?= flat_walk
 # The demo ticks the LPG at 20 Hz of simulated time (each tick is a full re-solve).
 DEMO_RATE ?= 20
 QUICK ?=
+# SIM=1: `make demo` simulates the robot in MuJoCo (closed loop).
+SIM ?=
 
-.PHONY: setup demo demo-processes bag-info bag-plot test bench paper clean
+.PHONY: setup demo demo-sim demo-processes bag-info bag-plot test bench paper clean
 
 setup: $(MSGS_STAMP)
 
@@ -37,7 +39,11 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	touch $@
 
 demo: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE)
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) $(if $(SIM),--sim,)
+
+# The same run with TALOS simulated in MuJoCo, closed loop: `make demo-sim` or `make demo SIM=1`.
+demo-sim: setup
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --sim
 
 # The same run with one OS process per node (wall clock).
 demo-processes: setup
