@@ -71,3 +71,20 @@ def test_consistency_check_accepts_fwc_and_flags_corrupted_forces():
     sliding["right_sole"][0, 0] += 2.0 * patch.friction_coefficient * np.linalg.norm(sliding["right_sole"][0, 0]) * tangent
     off = check_consistency(ocp, sequence, solution.grid, dataclasses.replace(solution.trajectory, contact_forces=sliding))
     assert not off.consistent and off.cone_violation > 1e-3
+
+
+@pytest.mark.slow
+def test_full_debris_cwc_converges_at_the_default_tolerance():
+    """Simple seed 1, 12 stones: fatrop stalled at its iteration cap on this CWC (dual residual 8e-3 under a
+    ~1e3 inertia regularisation); the runner's ipopt converges in tens of iterations at tolerance 1e-4."""
+    from centroidal_lpg.ocp import CentroidalOcp
+    from centroidal_lpg.robot import load_robot
+
+    config = DebrisConfig()
+    sequence = debris_scenario("simple", 1, config.timing, config.friction, config.stones).sequence
+    intervals = intervals_for(sequence.duration, len(sequence.phases), config.intervals_per_second)
+    ocp = CentroidalOcp(load_robot("talos"), formulation_settings("CWC", config.tolerance, config.solver), intervals)
+    solution = ocp.solve(sequence)
+    assert solution.converged and solution.iterations < 60
+    check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+    assert check.consistent and check.missing_nodes == 0
