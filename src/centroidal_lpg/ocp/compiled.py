@@ -24,8 +24,9 @@ import casadi as ca
 from ..exceptions import ConfigError
 
 COMPILER_FLAGS = ("-O1", "-fPIC", "-shared")
-"""-O1: -O2/-O3 took several times longer to build for no measurable gain
-in evaluation time on these graphs."""
+"""-O1: on Exp. 1 (82 intervals, wrench) -O2 and -O3 took 132 and 126 s to
+build against 56 s, for Hessian + Jacobian evaluations only 7 % faster
+(31.6 vs 33.9 ms per solve)."""
 
 
 def cache_directory() -> Path:
