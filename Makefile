@@ -39,11 +39,11 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	touch $@
 
 demo: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) $(if $(SIM),--sim,)
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --compiled $(if $(SIM),--sim,)
 
 # The same run with TALOS simulated in MuJoCo, closed loop: `make demo-sim` or `make demo SIM=1`.
 demo-sim: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --sim
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --compiled --sim
 
 # The same run with one OS process per node (wall clock).
 demo-processes: setup

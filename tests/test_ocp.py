@@ -301,3 +301,13 @@ def test_compiled_ocp_is_the_interpreted_one_and_is_cached(robot, sequence, wren
     rebuilt = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
     assert sorted(tmp_path.glob("*.so")) == libraries  # same source, same library: no second compile
     assert rebuilt.build_time_s < compiled.build_time_s
+
+
+def test_compiled_without_a_compiler_is_a_config_error(robot, tmp_path, monkeypatch):
+    import centroidal_lpg.ocp.compiled as compiled_module
+    from centroidal_lpg.exceptions import ConfigError
+
+    monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiled_module.shutil, "which", lambda name: None)
+    with pytest.raises(ConfigError, match="no C compiler"):
+        CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 4)

@@ -66,6 +66,7 @@ class RunOptions:
     bag: str = ""
     closed_loop: bool = False
     sim: bool = False
+    compiled: bool = False
     max_ticks: int = 0
     domain_id: int | None = None
     extra_nodes: list = field(default_factory=list)
@@ -174,7 +175,8 @@ class SteppedPipeline:
         options = self.options
         return LpgNode(**self._params(rate=float(options.rate), horizon=float(options.horizon),
                                       control=options.control, robot=options.robot,
-                                      closed_loop=options.closed_loop or options.sim, use_timer=False))
+                                      closed_loop=options.closed_loop or options.sim, compiled=options.compiled,
+                                      use_timer=False))
 
     @property
     def counting_nodes(self) -> list:
@@ -471,7 +473,7 @@ def run_realtime(options: RunOptions) -> Path:
     recorder = RecorderNode(parameter_overrides=[Parameter("bag", value=str(options.bag_path()))])
     lpg = LpgNode(parameter_overrides=[Parameter(k, value=v) for k, v in dict(
         rate=float(options.rate), horizon=float(options.horizon), control=options.control,
-        robot=options.robot, closed_loop=options.closed_loop).items()])
+        robot=options.robot, closed_loop=options.closed_loop, compiled=options.compiled).items()])
     nodes = [recorder, lpg]
     if _wb_ik_available():
         from .nodes.ik_node import IkNode
@@ -524,7 +526,8 @@ def run_processes(options: RunOptions) -> Path:
         (python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag)], "/rosout"),
         (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
                    "--horizon", str(options.horizon), "--control", options.control]
-         + (["--closed-loop"] if options.closed_loop else []), "/centroidal_reference"),
+         + (["--closed-loop"] if options.closed_loop else []) + (["--compiled"] if options.compiled else []),
+         "/centroidal_reference"),
     ]
     if _wb_ik_available():
         commands.append((python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
@@ -580,6 +583,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     parser.add_argument("--bag", default="", help="bag folder (default bags/<scenario>_<date>)")
     parser.add_argument("--closed-loop", action="store_true",
                         help="lpg re-plans from centroidal_state_measured")
+    parser.add_argument("--compiled", action="store_true",
+                        help="lpg evaluates the OCP as compiled C (2x faster ticks; first run builds it with gcc)")
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--sim", action="store_true",
                       help="stepped, the robot simulated in MuJoCo, closed loop (implies --closed-loop)")
@@ -587,7 +592,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     mode.add_argument("--processes", action="store_true", help="one process per node, wall clock")
     args = parser.parse_args(argv)
     options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control, args.bag,
-                         args.closed_loop or args.sim, args.sim)
+                         args.closed_loop or args.sim, args.sim, args.compiled)
     mode = "processes" if args.processes else "realtime" if args.realtime else "sim" if args.sim else "stepped"
     return options, mode
 

@@ -29,10 +29,10 @@ calls it with the node's clock.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import threading
 import traceback
-from dataclasses import dataclass
 
 import numpy as np
 from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
@@ -41,7 +41,7 @@ from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 from lpg_msgs.msg import SolverStatus
 
 from ..contacts import ContactSequence
-from ..exceptions import LpgError
+from ..exceptions import ConfigError, LpgError
 from ..mpc import RecedingHorizon, state_vector, tail
 from ..ocp import OcpSettings
 from ..robot import RobotModel, load_robot
@@ -69,7 +69,7 @@ def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> Ce
         trajectory.mass, trajectory.plan_id)
 
 
-@dataclass
+@dataclasses.dataclass
 class ActivePlan:
     """The plan being executed.
 
@@ -86,7 +86,7 @@ class ActivePlan:
     done: bool = False
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class TickReport:
     """What one tick did (for the in-process runner and tests).
 
@@ -118,6 +118,10 @@ class LpgNode(CountingNode):
         control (str): ``forces`` or ``wrench``.
         robot (str): Robot used until a sequence names another.
         closed_loop (bool): Re-plan from ``centroidal_state_measured``.
+        compiled (bool): Compiled NLP functions (``OcpSettings.compiled``:
+            ~2x faster ticks; the first start on a machine spends seconds to a
+            minute in gcc, later starts load the cached library). Without a C
+            compiler the node logs a warning and runs interpreted.
         world_frame (str): Frame of the outputs [world].
         use_timer (bool): Tick from a timer on the node's clock (false: the
             owner calls :meth:`tick`).
@@ -132,7 +136,8 @@ class LpgNode(CountingNode):
         self.closed_loop = bool(self.declare_parameter("closed_loop", False).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         use_timer = bool(self.declare_parameter("use_timer", True).value)
-        self.settings = OcpSettings.from_yaml(control=self.control)
+        compiled = bool(self.declare_parameter("compiled", False).value)
+        self.settings = OcpSettings.from_yaml(control=self.control, compiled=compiled)
         self._horizons: dict[str, RecedingHorizon] = {}
         self.robot: RobotModel = load_robot(self.robot_name)
         # Build the OCP before the first tick, and before the publishers exist:
@@ -156,8 +161,15 @@ class LpgNode(CountingNode):
 
     def _mpc(self, robot_name: str) -> RecedingHorizon:
         if robot_name not in self._horizons:
-            self._horizons[robot_name] = RecedingHorizon(load_robot(robot_name), self.settings,
-                                                         horizon_s=self.horizon)
+            try:
+                horizon = RecedingHorizon(load_robot(robot_name), self.settings, horizon_s=self.horizon)
+            except ConfigError as error:
+                if not self.settings.compiled:
+                    raise
+                self.get_logger().warning(f"{error}; running the OCP interpreted")
+                self.settings = dataclasses.replace(self.settings, compiled=False)
+                horizon = RecedingHorizon(load_robot(robot_name), self.settings, horizon_s=self.horizon)
+            self._horizons[robot_name] = horizon
         return self._horizons[robot_name]
 
     def _on_sequence(self, msg: ContactSequenceMsg) -> None:
@@ -312,9 +324,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=float, default=2.0, help="[s]")
     parser.add_argument("--control", choices=("forces", "wrench"), default="forces")
     parser.add_argument("--closed-loop", action="store_true")
+    parser.add_argument("--compiled", action="store_true", help="compiled NLP functions (cached gcc build)")
     args, ros_args = parser.parse_known_args(argv)
     return spin_node(LpgNode, ros_args, {"robot": args.robot, "rate": args.rate, "horizon": args.horizon,
-                                         "control": args.control, "closed_loop": args.closed_loop})
+                                         "control": args.control, "closed_loop": args.closed_loop,
+                                         "compiled": args.compiled})
 
 
 if __name__ == "__main__":
