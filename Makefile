@@ -14,7 +14,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
 SCENARIO ?= flat_walk
 # The demo ticks the LPG at 20 Hz of simulated time (each tick is a full re-solve).
-DEMO_RATE ?= 20
+DEMO_RATE ?= 100
 QUICK ?=
 # SIM=1: `make demo` simulates the robot in MuJoCo (closed loop).
 SIM ?=
