@@ -162,3 +162,32 @@ def test_quadruped_stands_on_point_feet():
     total = sum(w.force_world for w in measured.contact_wrenches.values())
     np.testing.assert_allclose(total, -robot.mass * GRAVITY, atol=0.01 * robot.mass * 9.81)
     np.testing.assert_allclose(measured.centroidal.com, com0, atol=0.005)
+
+
+@pytest.mark.parametrize("name", ["exp2_stairs", "exp3_handrail"])
+def test_scenario_terrain_is_in_the_world(robot, name):
+    """The scenario's terrain boxes are static MuJoCo boxes at their poses and
+    sizes, with the ground's friction, and every planned sole placement lies
+    on the surface a vertical ray meets (the stairs exist physically)."""
+    from centroidal_lpg.scenario import load_scenario
+
+    scenario = load_scenario(name)
+    settings = SimSettings(contact_effectors=(), terrain=scenario.terrain)
+    simulator = Simulator(robot, settings)
+    simulator.reset(robot.q_reference)
+    model, data = simulator.model, simulator.data
+    assert len(simulator.mj.terrain_geoms) == len(scenario.terrain)
+    for geom, box in zip(simulator.mj.terrain_geoms, scenario.terrain):
+        assert model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX
+        assert model.geom_bodyid[geom] == 0  # the world body: static
+        np.testing.assert_allclose(data.geom_xpos[geom], box.center_world, atol=1e-12)
+        np.testing.assert_allclose(data.geom_xmat[geom].reshape(3, 3), box.rotation_world, atol=1e-9)
+        np.testing.assert_allclose(2 * model.geom_size[geom], box.size, atol=1e-12)
+        assert model.geom_friction[geom, 0] == settings.ground_friction
+    geom_hit = np.zeros(1, dtype=np.int32)
+    soles = [c for phase in scenario.sequence.phases for c in phase.contacts if c.effector.endswith("sole")]
+    for patch in soles:
+        top = patch.position_world + np.array([0.0, 0.0, 1.0])
+        depth = mujoco.mj_ray(model, data, top, np.array([0.0, 0.0, -1.0]), None, 1, -1, geom_hit)
+        assert depth == pytest.approx(1.0, abs=1e-9), f"{patch.effector} at {patch.position_world}"
+    assert max(c.position_world[2] for c in soles) > 0.5  # the top stairs were probed, not the ground

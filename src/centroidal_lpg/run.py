@@ -136,7 +136,8 @@ class SteppedPipeline:
             from wb_ik.sim.node import SimNode
 
             self.sim = SimNode(**params(["--ros-args", "-r", f"joint_states:={SIM_JOINT_STATES}"],
-                                        robot=options.robot, use_timer=False, keep_log=True))
+                                        robot=options.robot, scenario=options.scenario, use_timer=False,
+                                        keep_log=True))
         else:
             self.clock_publisher = self.runner.create_publisher(Clock, "/clock", QOS_LATCHED)
             self._publish_clock(0.0)  # latched: every node starts at 0 (sim time before any /clock is 0 too)

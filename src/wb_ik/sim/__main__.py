@@ -24,8 +24,9 @@ from centroidal_lpg.scenario import load_scenario
 
 from ..reference import quasi_static_reference
 from .closed_loop import Experiment, RunLog, retimed_scenario, survived
+from .model import SimSettings
 from .replan import ReplannerFactory, offline_plan
-from .simulator import Push
+from .simulator import Push, Simulator
 
 
 def parse_push(text: str, duration: float) -> Push:
@@ -83,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     support = args.support_duration
     if support is None and args.plan == "quasi_static":
         support = 1.0
+    scenario = load_scenario(args.scenario)
     if support is None:
-        sequence = load_scenario(args.scenario).sequence
+        sequence = scenario.sequence
         if args.steps is not None:
             raise SystemExit("--steps needs --support-duration (a retimed footstep scenario)")
     else:
@@ -98,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     factory = None
     if args.replan:
         factory = ReplannerFactory(robot, sequence)
-    experiment = Experiment(robot, sequence, trajectory, replanner_factory=factory)
+    simulator = Simulator(robot, SimSettings(terrain=scenario.terrain))
+    experiment = Experiment(robot, sequence, trajectory, simulator=simulator, replanner_factory=factory)
     pushes = tuple(parse_push(p, args.push_duration) for p in args.push)
     log, result = experiment.closed_loop(pushes) if args.loop == "closed" else experiment.open_loop(pushes)
     replans = ""

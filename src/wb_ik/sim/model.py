@@ -17,6 +17,7 @@ import numpy as np
 
 from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import RobotModel
+from centroidal_lpg.scenario import Box
 
 SOLE_THICKNESS = 0.01
 """Thickness of a sole collision box [m]; its bottom face is the sole frame's plane."""
@@ -37,12 +38,15 @@ class SimSettings:
             loop stable. The controller's Pinocchio model gets the same value.
         contact_effectors: Effectors that get a collision geometry (default:
             every effector of the robot config whose frame is a link).
+        terrain: Static boxes of the world besides the ground plane (a
+            scenario's stairs, stones, handrail), with the ground's friction.
     """
 
     timestep: float = 0.002
     ground_friction: float = 1.0
     armature: float = 0.05
     contact_effectors: tuple[str, ...] | None = None
+    terrain: tuple[Box, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,8 @@ class MujocoRobot:
         joint_damping: URDF viscous damping in Pinocchio order [N m s/rad].
         sole_geoms: Effector name -> MuJoCo geom id of its collision shape.
         base_body: MuJoCo body id of the floating base.
+        terrain_geoms: MuJoCo geom ids of the terrain boxes, in the order of
+            ``SimSettings.terrain``.
     """
 
     model: mujoco.MjModel
@@ -71,6 +77,7 @@ class MujocoRobot:
     joint_damping: np.ndarray
     sole_geoms: dict[str, int]
     base_body: int
+    terrain_geoms: tuple[int, ...] = ()
 
     def qpos_from_pinocchio(self, q: np.ndarray) -> np.ndarray:
         """MuJoCo ``qpos`` of a Pinocchio configuration (quaternion x,y,z,w ->
@@ -128,9 +135,9 @@ def _urdf_without_meshes(urdf_text: str) -> str:
 def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings()) -> MujocoRobot:
     """Compile the MuJoCo model of a robot standing on a flat ground at z = 0.
 
-    Adds a free joint on the URDF root, a ground plane, collision shapes on the
-    contact effectors, and one torque motor per joint whose range is the URDF
-    effort limit.
+    Adds a free joint on the URDF root, a ground plane, the static terrain
+    boxes of ``settings.terrain``, collision shapes on the contact effectors,
+    and one torque motor per joint whose range is the URDF effort limit.
 
     Raises:
         ConfigError: A contact effector's frame is not a body of the model.
@@ -143,8 +150,18 @@ def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings())
     base.add_freejoint(name="root")
     # Position the free-floating base from its own joint, not the URDF origin.
     base.pos = [0.0, 0.0, 0.0]
-    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],
-                            friction=[settings.ground_friction, 0.005, 0.0001])
+    friction = [settings.ground_friction, 0.005, 0.0001]
+    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], friction=friction)
+    # Terrain boxes are world geoms: static, and MuJoCo never collides geoms of
+    # one body, so boxes that overlap each other or the plane cost nothing.
+    terrain_names = []
+    for index, box in enumerate(settings.terrain):
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(box.rotation_world, dtype=float).reshape(9))
+        name = f"terrain_{index}"
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * np.asarray(box.size),
+                                pos=box.center_world, quat=quat, friction=friction)
+        terrain_names.append(name)
 
     model_pin = robot.model
     joint_names = tuple(model_pin.names[i] for i in range(2, model_pin.njoints))
@@ -164,11 +181,10 @@ def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings())
         if effector.kind == "planar":
             body.add_geom(name=geom_name, type=mujoco.mjtGeom.mjGEOM_BOX,
                           size=[effector.half_length, effector.half_width, SOLE_THICKNESS / 2],
-                          pos=[0.0, 0.0, SOLE_THICKNESS / 2], mass=0.0,
-                          friction=[settings.ground_friction, 0.005, 0.0001])
+                          pos=[0.0, 0.0, SOLE_THICKNESS / 2], mass=0.0, friction=friction)
         else:
             body.add_geom(name=geom_name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[POINT_FOOT_RADIUS, 0, 0],
-                          pos=[0.0, 0.0, 0.0], mass=0.0, friction=[settings.ground_friction, 0.005, 0.0001])
+                          pos=[0.0, 0.0, 0.0], mass=0.0, friction=friction)
         sole_geom_names[name] = geom_name
     for name in joint_names:
         joint = spec.joint(name)
@@ -189,4 +205,4 @@ def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings())
     damping = model.dof_damping[qvel_index].copy()
     sole_geoms = {name: model.geom(g).id for name, g in sole_geom_names.items()}
     return MujocoRobot(model, joint_names, qpos_index, qvel_index, actuator_index, effort, damping,
-                       sole_geoms, model.body(base.name).id)
+                       sole_geoms, model.body(base.name).id, tuple(model.geom(n).id for n in terrain_names))

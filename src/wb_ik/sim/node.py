@@ -37,6 +37,7 @@ from centroidal_lpg.nodes.common import (QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED
 from centroidal_lpg.nodes.conversions import (point_msg, sequence_from_msg, time_to_msg, trajectory_from_msg,
                                               vector_msg, xyz_of)
 from centroidal_lpg.robot import load_robot
+from centroidal_lpg.scenario import load_scenario
 from centroidal_lpg.trajectory import CentroidalState
 
 from .closed_loop import RunLog, fallen
@@ -56,6 +57,8 @@ class SimNode(CountingNode):
 
     Parameters (ROS):
         robot (str): Robot [talos].
+        scenario (str): Scenario name or YAML path whose ``terrain`` boxes
+            are built into the world (stairs, handrail); '' for flat ground [''].
         physics_rate (float): Physics steps per second [Hz] [500].
         publish_rate (float): Measurement publishing rate [Hz] [100].
         push_duration (float): Duration of a push from the ``push`` topic [s] [0.1].
@@ -71,6 +74,7 @@ class SimNode(CountingNode):
     def __init__(self, **node_options) -> None:
         super().__init__("sim", **node_options)
         robot_name = str(self.declare_parameter("robot", "talos").value)
+        scenario = str(self.declare_parameter("scenario", "").value)
         physics_rate = float(self.declare_parameter("physics_rate", 500.0).value)
         self.publish_period = 1.0 / float(self.declare_parameter("publish_rate", 100.0).value)
         self.push_duration = float(self.declare_parameter("push_duration", 0.1).value)
@@ -81,7 +85,8 @@ class SimNode(CountingNode):
         if self.plan_source not in PLAN_SOURCES:
             raise ValueError(f"plan_source '{self.plan_source}' is not one of {PLAN_SOURCES}")
         self.robot = load_robot(robot_name)
-        self.simulator = Simulator(self.robot, SimSettings(timestep=1.0 / physics_rate))
+        terrain = load_scenario(scenario).terrain if scenario else ()
+        self.simulator = Simulator(self.robot, SimSettings(timestep=1.0 / physics_rate, terrain=terrain))
         mj = self.simulator.mj
         self.controller = TrackingController(self.robot, mj.effort_limit, mj.joint_damping,
                                              self.simulator.settings.armature, ControllerSettings.task_space())
@@ -107,7 +112,8 @@ class SimNode(CountingNode):
         if use_timer:
             self.create_timer(self.publish_period, lambda: self.advance(self.publish_period))
         self.get_logger().info(f"{robot_name} at {physics_rate:.0f} Hz, publishing at "
-                               f"{1 / self.publish_period:.0f} Hz, plan source {self.plan_source}")
+                               f"{1 / self.publish_period:.0f} Hz, plan source {self.plan_source}, "
+                               f"{len(terrain)} terrain boxes")
 
     @property
     def time_s(self) -> float:
@@ -250,17 +256,18 @@ def centre_of_pressure(wrench: ContactWrench) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m wb_ik.sim.node [--robot talos] [--plan-source topic]``"""
+    """``python -m wb_ik.sim.node [--robot talos] [--scenario NAME] [--plan-source topic]``"""
     from centroidal_lpg.nodes.process import spin_node
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos")
+    parser.add_argument("--scenario", default="", help="scenario whose terrain boxes are built into the world")
     parser.add_argument("--plan-source", default="topic", choices=PLAN_SOURCES)
     parser.add_argument("--physics-rate", type=float, default=500.0)
     parser.add_argument("--publish-rate", type=float, default=100.0)
     parser.add_argument("--push-duration", type=float, default=0.1)
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(SimNode, ros_args, {"robot": args.robot, "plan_source": args.plan_source,
+    return spin_node(SimNode, ros_args, {"robot": args.robot, "scenario": args.scenario, "plan_source": args.plan_source,
                                          "physics_rate": args.physics_rate, "publish_rate": args.publish_rate,
                                          "push_duration": args.push_duration})
 

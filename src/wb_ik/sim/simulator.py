@@ -82,11 +82,11 @@ class MeasuredState:
 
 
 class Simulator:
-    """A robot on flat ground in MuJoCo, stepped with joint torques.
+    """A robot in MuJoCo (ground plane + terrain boxes), stepped with joint torques.
 
     Args:
         robot: The robot (Pinocchio model and config).
-        settings: Physics settings (timestep, friction, armature).
+        settings: Physics settings (timestep, friction, armature, terrain).
     """
 
     def __init__(self, robot: RobotModel, settings: SimSettings = SimSettings()) -> None:
