@@ -3,7 +3,10 @@
 Every tick solves the fixed-structure OCP over [t, t + H], warm-started from
 the previous solution shifted onto the new grid. The problem is built once
 (per robot, formulation and horizon); placements, activities, durations and
-the initial state are parameters.
+the initial state are parameters. The phase durations stay those of the
+sequence (``OcpSettings.duration_bounds`` is for offline solves): a plan that
+retimed the phase being executed would move contact switches the rest of the
+pipeline already follows.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 
 from .contacts import ContactSequence
 from .dynamics import STATE_SIZE
-from .exceptions import PlanError
+from .exceptions import ConfigError, PlanError
 from .ocp import CentroidalOcp, OcpSettings, OcpSolution, build_grid, initial_state
 from .robot import RobotModel
 from .trajectory import CentroidalState, CentroidalTrajectory
@@ -90,12 +93,18 @@ class RecedingHorizon:
         horizon_s: Horizon length H [s].
         intervals: Shooting intervals over the horizon (default:
             ``settings.intervals_per_second * H``).
+
+    Raises:
+        ConfigError: ``settings.duration_bounds`` is set (durations are
+            optimised offline only).
     """
 
     def __init__(self, robot: RobotModel, settings: OcpSettings, horizon_s: float = 2.0,
                  intervals: int | None = None) -> None:
         if not (math.isfinite(horizon_s) and horizon_s > 0):
             raise ValueError(f"horizon must be > 0 s, got {horizon_s}")
+        if settings.duration_bounds is not None:
+            raise ConfigError("OcpSettings", "duration_bounds", "receding horizon keeps the sequence's durations")
         self.robot = robot
         self.settings = settings
         self.horizon_s = float(horizon_s)

@@ -26,12 +26,22 @@ Constraints: continuity (gaps), x(0) = x0, cones at every node (Lorentz
 cones of the point forces, or the quadratic CWC of the phases around the
 node), zero force for contacts that are not active on both sides of a node,
 and rest (dc = 0, L = 0) from the end of the sequence on (eq. 20e).
+
+Optional phase durations (``OcpSettings.duration_bounds``, eq. 20 Delta t_s):
+a time scale s joins the shooting state, h_k = s_k h_nominal_k on the
+intervals of a phase; s is carried unchanged from node to node inside a phase
+and jumps by a control component ds at a phase switch, so the stages still
+couple only (X_k, U_k, X_{k+1}); a path row at every node keeps s within the
+bounds. The node times of the solution are the cumulative sums of the scaled
+intervals. With ``keep_total_duration`` a second state tau accumulates the
+time gained, sum (h_k - h_nominal_k), from tau_0 = 0 (a row of path_0) to
+tau_N = 0 (a row of path_N).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -83,6 +93,9 @@ class OcpSolution:
         control_nodes: Node controls u_k (weight units), shape (N+1, nu).
         wrench_reference: Point the node wrenches' torques are about [m].
         timings: Wall times of the solve's parts [s].
+        sequence: The contact sequence the trajectory follows: the one
+            solved, or with optimised durations, that one with each phase's
+            duration [s] replaced by the optimised one.
     """
 
     trajectory: CentroidalTrajectory
@@ -99,6 +112,7 @@ class OcpSolution:
     control_nodes: np.ndarray
     wrench_reference: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
+    sequence: ContactSequence | None = None
 
 
 def nominal_com_height(robot: RobotModel) -> float:
@@ -144,8 +158,11 @@ class CentroidalOcp:
             self.slots.append(EffectorSlot(name, points, offset))
             offset += 3 * len(points)
         self.force_size = offset if settings.control == "forces" else 0
-        self.stage_state_size = STATE_SIZE + 6
-        self.control_size = self.force_size + 6
+        self.durations = settings.duration_bounds is not None
+        self.keep_total = settings.keep_total_duration
+        # with free durations: + the time scale s (and the time gained tau) in X, the jump ds in U
+        self.stage_state_size = STATE_SIZE + 6 + self.durations + self.keep_total
+        self.control_size = self.force_size + 6 + self.durations
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
         self._cone_cache: dict[object, tuple] = {}
         self._exact_cones: dict[bytes, object] = {}
@@ -156,8 +173,11 @@ class CentroidalOcp:
     # ------------------------------------------------------------------ layout
     @property
     def interval_parameter_size(self) -> int:
-        """Per interval: duration, reference point r, per effector (a, p, R)."""
-        return 4 + 13 * len(self.slots)
+        """Per interval: duration, reference point r, per effector (a, p, R);
+        with free durations, last, the flags ``scaled`` (the interval belongs
+        to a phase, not to the at-rest tail) and ``switch`` (its end is a
+        phase switch, where s may jump)."""
+        return 4 + 13 * len(self.slots) + 2 * self.durations
 
     @property
     def point_count(self) -> int:
@@ -184,20 +204,35 @@ class CentroidalOcp:
         return 0 if any(e.kind == "planar" for e in self.robot.config.effectors.values()) else 6
 
     @property
-    def node_constraint_size(self) -> int:
-        """Path constraints at one node."""
+    def contact_constraint_size(self) -> int:
+        """Path constraints of the contacts at one node."""
         if self.settings.control == "forces":
             return 6 + self.point_count
         if self.settings.wrench_cone == "linear":
             return 2 * self.settings.linear_cone_rows
         return 4 + self.null_row_count
 
+    @property
+    def node_constraint_size(self) -> int:
+        """Path constraints at one node: the contacts', then the time scale's bounds."""
+        return self.contact_constraint_size + self.durations
+
     def _node_equality_mask(self) -> list[bool]:
         if self.settings.control == "forces":
-            return [True] * 6 + [False] * self.point_count
-        if self.settings.wrench_cone == "linear":
-            return [False] * (2 * self.settings.linear_cone_rows)
-        return [False] * 4 + [True] * self.null_row_count
+            mask = [True] * 6 + [False] * self.point_count
+        elif self.settings.wrench_cone == "linear":
+            mask = [False] * (2 * self.settings.linear_cone_rows)
+        else:
+            mask = [False] * 4 + [True] * self.null_row_count
+        if self.durations:
+            low, high = self.settings.duration_bounds
+            mask.append(low == high)  # equal bounds as an inequality leave an interior point no interior
+        return mask
+
+    def step_length(self, h_nominal: ca.SX, scale: ca.SX, scaled: ca.SX) -> ca.SX:
+        """Interval duration [s]: the nominal one, times the time scale on
+        the intervals of a phase (``scaled`` = 1), not on the at-rest tail."""
+        return h_nominal * (1 + scaled * (scale - 1))
 
     # ------------------------------------------------------------------ build
     def _log_proxy(self, com: ca.SX, p_int: ca.SX) -> ca.SX:
@@ -219,6 +254,10 @@ class CentroidalOcp:
         U = ca.SX.sym("U", self.control_size)
         p_int = ca.SX.sym("p_int", self.interval_parameter_size)
         h, reference = p_int[0], p_int[1:4]
+        if self.durations:
+            scale, scale_jump, switch = X[nx + 6], U[nf + 6], p_int[-1]
+            h_nominal = h
+            h = self.step_length(h, scale, p_int[-2])
         com0, velocity0, momentum0 = X[0:3], X[3:6], X[6:9]
         wrench0, wrench1 = X[9:15], U[nf:nf + 6]
         force0, torque0, force1, torque1 = wrench0[0:3], wrench0[3:6], wrench1[0:3], wrench1[3:6]
@@ -252,6 +291,12 @@ class CentroidalOcp:
         x_next = ca.vertcat(com_at(h), velocity0 + acceleration0 * h + jerk * h**2 / 2,
                             momentum0 + momentum_gain, wrench1)
         rate = ca.sumsqr(wrench1 - wrench0) / ca.fmax(h, 1e-6)  # integral of ||d omega/dt||^2
+        if self.durations:
+            x_next = ca.vertcat(x_next, scale + switch * scale_jump)
+            if self.keep_total:
+                x_next = ca.vertcat(x_next, X[nx + 7] + h - h_nominal)
+            # a jump off a switch does not act: regularised to 0 (zero at the optimum)
+            rate += (1 - switch) * scale_jump**2
         effort = h * ca.sumsqr(U[:nf])  # rectangle rule; it only selects one force distribution
         terms = ca.vertcat(s.weight_com_acceleration * quad[0], s.weight_angular_momentum_rate * quad[1],
                            s.weight_proxy * quad[2], s.weight_force_regularization * effort,
@@ -261,8 +306,10 @@ class CentroidalOcp:
         self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
         p_node = ca.SX.sym("p_node", self.node_parameter_size)
         forces = ca.SX.sym("f", nf)
-        self.node_constraints = ca.Function("path", [X, forces, p_node],
-                                            [self._path_expression(X[9:15], forces, p_node)])
+        path = self._path_expression(X[9:15], forces, p_node)
+        if self.durations:
+            path = ca.vertcat(path, X[nx + 6])
+        self.node_constraints = ca.Function("path", [X, forces, p_node], [path])
 
         # Rows in fatrop's stage order: [gap_0, path_0, gap_1, path_1, ..., path_N];
         # x(0) = x0 is part of path_0.
@@ -285,6 +332,9 @@ class CentroidalOcp:
             if k == 0:
                 constraints.append(X_k[:nx] - x_init)
                 equality += [True] * nx
+                if self.keep_total:
+                    constraints.append(X_k[nx + 7])
+                    equality.append(True)
             constraints.append(self.node_constraints(X_k, U_k[:nf], P_node[:, k]))
             equality += node_mask
             total_terms[5] += self._rest_penalty(X_k, P_node[:, k])
@@ -294,8 +344,14 @@ class CentroidalOcp:
         variables += [X_k, U_N]
         constraints.append(self.node_constraints(X_k, U_N, P_node[:, N]))
         equality += node_mask
+        if self.keep_total:
+            constraints.append(X_k[nx + 7])
+            equality.append(True)
         total_terms[5] += self._rest_penalty(X_k, P_node[:, N])
-        total_terms[3] += s.weight_force_regularization * P_int[0, N - 1] * ca.sumsqr(U_N)
+        h_last = P_int[0, N - 1]
+        if self.durations:  # s_N = s_{N-1}: no switch at the last node
+            h_last = self.step_length(h_last, X_k[nx + 6], P_int[-2, N - 1])
+        total_terms[3] += s.weight_force_regularization * h_last * ca.sumsqr(U_N)
         g = ca.vertcat(*constraints)
         w = ca.vertcat(*variables)
         p = ca.vertcat(x_init, ca.vec(P_int), ca.vec(P_node))
@@ -387,17 +443,19 @@ class CentroidalOcp:
         self.wrench_index = starts[:, None] + nx + np.arange(6)
         self.force_index = starts[:, None] + self.stage_state_size + np.arange(nf)
         self.next_wrench_index = starts[:N, None] + self.stage_state_size + nf + np.arange(6)
+        # time scale s_k of each node (empty without free durations)
+        self.scale_index = starts + nx + 6 if self.durations else np.zeros(0, dtype=int)
         nc, gap = self.node_constraint_size, self.stage_state_size
         path_rows, gap_rows, row = [], [], 0
         for k in range(N):
             gap_rows.append(np.arange(row, row + gap))
-            row += gap + (nx if k == 0 else 0)
+            row += gap + (nx + self.keep_total if k == 0 else 0)
             path_rows.append(np.arange(row, row + nc))
             row += nc
         path_rows.append(np.arange(row, row + nc))
         self.path_rows = np.array(path_rows)
         self.gap_rows = np.concatenate(gap_rows)
-        self.stage_path_sizes = [nx + nc] + [nc] * N
+        self.stage_path_sizes = [nx + self.keep_total + nc] + [nc] * (N - 1) + [nc + self.keep_total]
 
     def _solver_options(self, barrier_init: float) -> dict:
         s = self.settings
@@ -463,6 +521,8 @@ class CentroidalOcp:
         ubg = np.zeros(self.constraint_size)
         phases = [sequence.phases[i] for i in grid.phase_of_interval]
         reference = self.window_reference(sequence, grid)
+        if self.durations:
+            P_int[-2:] = self.scale_flags(sequence, grid)
         for k, phase in enumerate(phases):
             P_int[0, k] = grid.durations[k]
             P_int[1:4, k] = reference
@@ -476,7 +536,9 @@ class CentroidalOcp:
                     P_int[base + 1:base + 4, k] = patch.position_world
         for k in range(N + 1):
             neighbours = [phases[i] for i in (k - 1, k) if 0 <= i < N]
-            rows = self.path_rows[k]
+            rows = self.path_rows[k][:self.contact_constraint_size]
+            if self.durations:
+                lbg[self.path_rows[k][-1]], ubg[self.path_rows[k][-1]] = self.settings.duration_bounds
             if self.settings.control == "forces":
                 self._force_node(k, neighbours, reference, rows, P_node, lbg, ubg)
             elif self.settings.wrench_cone == "linear":
@@ -486,6 +548,22 @@ class CentroidalOcp:
         P_node[-1, grid.at_rest_from:] = 1.0
         p = np.concatenate([x0, P_int.reshape(-1, order="F"), P_node.reshape(-1, order="F")])
         return p, lbx, ubx, lbg, ubg
+
+    def pieces(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
+        """Phase index of each interval, or -1 on the at-rest tail after the
+        end of the sequence, shape (N,)."""
+        mids = 0.5 * (grid.times[:-1] + grid.times[1:])
+        return np.where(mids < sequence.duration, grid.phase_of_interval, -1)
+
+    def scale_flags(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
+        """Per interval (``scaled``, ``switch``), shape (2, N): it belongs to
+        a phase (its duration scales), and its end is a switch between two
+        phases (the time scale may jump there; into the tail it may not, so
+        the tail's unused scale stays determined)."""
+        pieces = self.pieces(sequence, grid)
+        switch = np.zeros(len(pieces))
+        switch[:-1] = (pieces[1:] != pieces[:-1]) & (pieces[1:] >= 0)
+        return np.vstack([pieces >= 0, switch])
 
     def _force_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
                     P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
@@ -607,6 +685,7 @@ class CentroidalOcp:
                     for j in range(len(slot.points_local)):
                         guess[self.force_index[k][slot.force_offset + 3 * j + 2]] = 1.0 / count
         guess[self.next_wrench_index] = guess[self.wrench_index[1:]]
+        guess[self.scale_index] = 1.0
         return guess
 
     def solve(self, sequence: ContactSequence, x0: np.ndarray | None = None, t0: float = 0.0,
@@ -655,6 +734,9 @@ class CentroidalOcp:
         g = np.asarray(result["g"]).ravel()
         max_gap = float(np.max(np.abs(g[self.gap_rows]))) if len(self.gap_rows) else 0.0
         terms = np.asarray(self.terms_function(primal, p)).ravel()
+        solved_sequence = sequence
+        if self.durations:
+            grid, solved_sequence = self.retime(sequence, grid, primal)
         trajectory = self.trajectory(sequence, grid, primal)
         nodes = np.hstack([primal[self.wrench_index], primal[self.force_index]])
         status = str(stats.get("return_status", "unknown"))
@@ -663,7 +745,26 @@ class CentroidalOcp:
         return OcpSolution(trajectory, converged, status, int(stats.get("iter_count", -1)),
                            timings["total_s"], float(result["f"]), dict(zip(self.cost_names, terms.tolist())),
                            max_gap, grid, primal, np.asarray(result["lam_g"]).ravel(), nodes, reference,
-                           timings)
+                           timings, solved_sequence)
+
+    def retime(self, sequence: ContactSequence, grid: ShootingGrid, primal: np.ndarray
+               ) -> tuple[ShootingGrid, ContactSequence]:
+        """The grid and the sequence of a solution with optimised durations.
+
+        Returns:
+            The grid with node times [s] the cumulative sums of the scaled
+            interval durations from ``grid.times[0]`` (same phases and rest
+            index), and ``sequence`` with each phase lengthened by what its
+            intervals in the window gained.
+        """
+        scaled, _ = self.scale_flags(sequence, grid)
+        steps = grid.durations * (1 + scaled * (primal[self.scale_index[:-1]] - 1))
+        times = grid.times[0] + np.concatenate([[0.0], np.cumsum(steps)])
+        gain = np.zeros(len(sequence.phases))
+        np.add.at(gain, grid.phase_of_interval, (steps - grid.durations) * scaled)
+        phases = tuple(replace(phase, duration=phase.duration + float(extra))
+                       for phase, extra in zip(sequence.phases, gain))
+        return replace(grid, times=times), replace(sequence, phases=phases)
 
     def shift(self, previous: OcpSolution, grid: ShootingGrid, reference: np.ndarray) -> np.ndarray:
         """Previous solution interpolated on a new grid (held after its end);
@@ -678,6 +779,7 @@ class CentroidalOcp:
         guess[self.wrench_index] = new[:, STATE_SIZE:STATE_SIZE + 6]
         guess[self.force_index] = new[:, STATE_SIZE + 6:]
         guess[self.next_wrench_index] = guess[self.wrench_index[1:]]
+        guess[self.scale_index] = 1.0
         return guess
 
     def trajectory(self, sequence: ContactSequence, grid: ShootingGrid, primal: np.ndarray

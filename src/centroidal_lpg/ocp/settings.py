@@ -69,6 +69,19 @@ class OcpSettings:
         barrier_init: Initial barrier parameter of the interior-point solver
             (1e-3 halved the iterations of cold and warm-started solves
             against 1e-1 on the flat walk).
+        duration_bounds: ``None`` (the phase durations are parameters, the
+            default) or ``(low, high)``: each phase's duration becomes a
+            decision variable between ``low`` and ``high`` times its nominal
+            duration in the sequence (paper eq. 20, Delta t_s). Relative
+            bounds, so one setting fits every sequence; the at-rest tail
+            after the sequence keeps its length. Offline solves only
+            (:class:`~centroidal_lpg.mpc.RecedingHorizon` rejects it). The
+            cost favours slow motions (less acceleration, and -log p < 0
+            where the proxy densities exceed 1): on the flat walk every phase
+            went to ``high``.
+        keep_total_duration: With ``duration_bounds``, keep the sum of the
+            phase durations at its nominal value, so the solver only
+            redistributes time among the phases.
     """
 
     control: str = "forces"
@@ -93,8 +106,18 @@ class OcpSettings:
     barrier_init: float = 1e-3
     barrier_init_warm: float = 1e-5
     compiled: bool = False
+    duration_bounds: tuple[float, float] | None = None
+    keep_total_duration: bool = False
 
     def __post_init__(self) -> None:
+        if self.duration_bounds is not None:
+            bounds = tuple(float(b) for b in self.duration_bounds)
+            if len(bounds) != 2 or not 0.0 < bounds[0] <= bounds[1] < float("inf"):
+                raise ConfigError("OcpSettings", "duration_bounds",
+                                  f"{self.duration_bounds} is not (low, high) with 0 < low <= high")
+            object.__setattr__(self, "duration_bounds", bounds)  # YAML gives a list
+        elif self.keep_total_duration:
+            raise ConfigError("OcpSettings", "keep_total_duration", "needs duration_bounds")
         if self.control not in CONTROLS:
             raise ConfigError("OcpSettings", "control", f"'{self.control}' is not one of {CONTROLS}")
         if self.solver not in SOLVERS:
