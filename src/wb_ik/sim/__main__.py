@@ -1,12 +1,16 @@
 """Run a scenario in MuJoCo, without ROS.
 
     python -m wb_ik.sim [--scenario flat_walk] [--plan ocp|quasi_static]
-                        [--support-duration S] [--steps N] [--loop closed|open]
-                        [--replan] [--push FX,FY,FZ@T] [--plot out.png]
+                        [--control wrench|forces] [--support-duration S]
+                        [--steps N] [--loop closed|open] [--replan]
+                        [--push FX,FY,FZ@T] [--plot out.png]
 
 The centroidal plan is the OCP's over the whole sequence (default; about
-half a minute to build and solve), or wb_ik's quasi-static reference, which
-needs slow double supports (``--support-duration``, default 1 s for it).
+half a minute to build and solve), with the wrench control of the quadratic
+CWC (default, as ``centroidal_lpg.run``) or point forces, or wb_ik's
+quasi-static reference, which needs slow double supports
+(``--support-duration``, default 1 s for it). The MuJoCo world holds the
+scenario's terrain boxes.
 ``--replan`` adds the centroidal OCP in receding horizon from the measured
 state every 0.1 s (slow: one solve per tick). Prints the run's metrics;
 ``--plot`` saves the CoM and feet. Exit code 0 when the robot survived.
@@ -19,6 +23,7 @@ import sys
 
 import numpy as np
 
+from centroidal_lpg.ocp import OcpSettings
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.scenario import load_scenario
 
@@ -71,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="flat_walk")
     parser.add_argument("--plan", choices=("ocp", "quasi_static"), default="ocp")
+    parser.add_argument("--control", choices=("wrench", "forces"), default="wrench",
+                        help="OCP control: the quadratic CWC wrench, or point forces (their optimum keeps the "
+                             "centre of pressure within ~5 mm of a sole corner in single support)")
     parser.add_argument("--support-duration", type=float, default=None,
                         help="double supports [s] (default: the scenario's; 1 s with --plan quasi_static)")
     parser.add_argument("--steps", type=int, default=None, help="only the first N steps")
@@ -92,14 +100,15 @@ def main(argv: list[str] | None = None) -> int:
     else:
         sequence = retimed_scenario(args.scenario, support, args.steps)
     robot = load_robot(sequence.robot)
+    ocp_settings = OcpSettings.from_yaml(control=args.control)
     if args.plan == "ocp":
-        print(f"solving the centroidal OCP over {sequence.duration:.2f} s ...", flush=True)
-        trajectory = offline_plan(robot, sequence)
+        print(f"solving the centroidal OCP ({args.control}) over {sequence.duration:.2f} s ...", flush=True)
+        trajectory = offline_plan(robot, sequence, ocp_settings)
     else:
         trajectory = quasi_static_reference(robot, sequence)
     factory = None
     if args.replan:
-        factory = ReplannerFactory(robot, sequence)
+        factory = ReplannerFactory(robot, sequence, settings=ocp_settings)
     simulator = Simulator(robot, SimSettings(terrain=scenario.terrain))
     experiment = Experiment(robot, sequence, trajectory, simulator=simulator, replanner_factory=factory)
     pushes = tuple(parse_push(p, args.push_duration) for p in args.push)

@@ -6,10 +6,11 @@ contact point of the effectors in contact. Constraints: the floating-base rows
 of the equations of motion, zero acceleration of every contact frame (with a
 velocity damping term), a linearised friction cone and a minimal normal force
 at every contact point, and the URDF torque limits. Costs: posture (PD
-around the reference acceleration), swing effectors (PD around their
-targets), the centroidal momentum rate that drives the *measured* CoM and
-angular momentum back to the reference (closed loop; weight 0 in the
-joint-space preset) and the planned forces (a small weight: the planned
+around the reference acceleration; light on the limbs that a contact or a
+swing target already places), swing effectors (PD around their targets),
+the centroidal momentum rate that drives the *measured* CoM and angular
+momentum back to the reference (closed loop; weight 0 in the joint-space
+preset) and the planned forces (a small weight: the planned
 distribution is one of many, the QP re-distributes for the measured state).
 """
 
@@ -66,6 +67,9 @@ class ControllerSettings:
         joint_stiffness: Posture PD stiffness [1/s^2].
         joint_damping: Posture PD damping [1/s].
         posture_weight: Weight of the joint-acceleration task [-].
+        limb_posture_weight: The same on the joints of a limb whose
+            effector is in contact or swinging (legs while walking) [-]: far
+            lower, so that the posture does not drag the CoM.
         base_orientation_weight: Weight of the base-orientation part of the
             posture task [-] (its translation is left to the other tasks).
         momentum_weight: Weight of the centroidal task [-]; 0 = no feedback
@@ -89,6 +93,7 @@ class ControllerSettings:
     joint_stiffness: float = 400.0
     joint_damping: float = 40.0
     posture_weight: float = 1e-3
+    limb_posture_weight: float = 1e-4
     base_orientation_weight: float = 1e-2
     momentum_weight: float = 1.0
     effector_weight: float = 1.0
@@ -111,8 +116,8 @@ class ControllerSettings:
     @classmethod
     def joint_space(cls, **changes) -> "ControllerSettings":
         """Open loop: joint trajectory + planned forces, no centroidal feedback."""
-        return replace(cls(posture_weight=1.0, base_orientation_weight=0.0, momentum_weight=0.0,
-                           effector_weight=0.0), **changes)
+        return replace(cls(posture_weight=1.0, limb_posture_weight=1.0, base_orientation_weight=0.0,
+                           momentum_weight=0.0, effector_weight=0.0), **changes)
 
 
 @dataclass(frozen=True)
@@ -160,6 +165,7 @@ class TrackingController:
         self.joint_damping = np.asarray(joint_damping, dtype=float)
         self.settings = settings
         self._solvers: dict[tuple[str, ...], proxsuite.proxqp.dense.QP] = {}
+        self._limb_dofs = {name: _chain_dofs(self.model, frame) for name, frame in robot.frame_ids.items()}
 
     def _solve(self, contacts: tuple[str, ...], *problem: np.ndarray) -> proxsuite.proxqp.dense.QP:
         # One solver per contact set: its dimensions depend on the contacts.
@@ -271,6 +277,14 @@ class TrackingController:
         error = pin.difference(model, q, reference.q)
         dv_desired = reference.a + s.joint_stiffness * error + s.joint_damping * (reference.v - v)
         weights = np.full(nv, s.posture_weight)
+        # A limb that holds a contact or follows a swing target is already
+        # placed by its task and by the base: its posture term only pulls the
+        # base, hence the CoM, back towards the reference posture's (a bias the
+        # CoM feedback must fight, and that re-planning from the measured
+        # state never corrects). It keeps a light hold away from singularities.
+        for effector in set(contacts) | set(reference.effector_targets):
+            if effector in self._limb_dofs:
+                weights[self._limb_dofs[effector]] = s.limb_posture_weight
         weights[:3] = 0.0
         weights[3:6] = s.base_orientation_weight
         hessian[:nv, :nv] += np.diag(weights)
@@ -325,6 +339,17 @@ class TrackingController:
         return ControlOutput(clipped, acceleration, forces_by_contact, str(solver.results.info.status),
                              int(solver.results.info.iter),
                              bool(np.any(np.abs(torque) > self.effort_limit * (1 + 1e-6))))
+
+
+def _chain_dofs(model: pin.Model, frame_id: int) -> np.ndarray:
+    """Velocity indices of the actuated joints between the floating base and
+    a frame (the limb that carries it)."""
+    dofs = []
+    joint = model.frames[frame_id].parentJoint
+    while joint > 1:  # joint 1 is the free flyer
+        dofs.extend(range(model.idx_vs[joint], model.idx_vs[joint] + model.nvs[joint]))
+        joint = model.parents[joint]
+    return np.array(sorted(dofs), dtype=int)
 
 
 def standing_forces(robot: RobotModel, q: np.ndarray, contacts: tuple[str, ...]) -> dict[str, np.ndarray]:
