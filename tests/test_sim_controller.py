@@ -98,3 +98,58 @@ def test_plan_reference_swing_and_contacts(robot):
     after = reference.at(touch_down + 0.1)
     assert set(after.contacts) == {"left_sole", "right_sole"} and not after.effector_targets
     np.testing.assert_allclose(after.centroidal.com, trajectory.state_at(touch_down + 0.1).com)
+
+
+def test_qp_keeps_joints_within_their_limits(robot):
+    """An elbow 0.01 rad from its limit and moving towards it, its posture
+    target beyond the limit: the QP brakes it so that q + v h + a h^2 / 2
+    stays inside every joint's limits over the horizon."""
+    mj = build_mujoco_robot(robot)
+    settings = ControllerSettings.task_space()
+    controller = TrackingController(robot, mj.effort_limit, mj.joint_damping, 0.05, settings)
+    model = controller.model
+    elbow = model.joints[model.getJointId("arm_left_4_joint")]
+    q = robot.q_reference.copy()
+    v = np.zeros(model.nv)
+    upper = model.upperPositionLimit[elbow.idx_q]
+    q[elbow.idx_q] = upper - 0.01
+    v[elbow.idx_v] = 0.5  # reaches the limit in 0.02 s if nothing brakes it
+    contacts = ("left_sole", "right_sole")
+    centroidal = CentroidalState(0.0, robot.com(q), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    target = robot.q_reference.copy()
+    target[elbow.idx_q] = upper + 0.5  # the posture asks to go through it
+    reference = WholeBodyReference(0.0, target, np.zeros(model.nv), np.zeros(model.nv), contacts,
+                                   standing_forces(robot, q, contacts), centroidal)
+    out = controller.compute(q, v, reference)
+    h = settings.joint_limit_horizon
+    predicted = q[7:] + h * v[6:] + 0.5 * h**2 * out.acceleration[6:]
+    assert np.all(predicted <= model.upperPositionLimit[7:] + 1e-6)
+    assert np.all(predicted >= model.lowerPositionLimit[7:] - 1e-6)
+    assert out.acceleration[elbow.idx_v] < 0.0  # it brakes
+
+
+@pytest.mark.parametrize("limb_posture_weight, holds", [(ControllerSettings.limb_posture_weight, True), (1e-3, False)])
+def test_leg_posture_does_not_drag_the_com(robot, limb_posture_weight, holds):
+    """Standing in MuJoCo with the CoM reference 4 cm towards the left foot
+    and 2 cm up: with the light limb posture the CoM settles within 5 mm of
+    it; with the legs held at the reference posture as firmly as the rest of
+    the body, the posture drags it back by more (the walks' CoM ran 2 cm low
+    and their weight shifts fell short)."""
+    from wb_ik.sim import Simulator
+
+    simulator = Simulator(robot)
+    q0 = robot.q_reference.copy()
+    simulator.reset(q0)
+    settings = ControllerSettings.task_space(limb_posture_weight=limb_posture_weight)
+    controller = TrackingController(robot, simulator.mj.effort_limit, simulator.mj.joint_damping,
+                                    simulator.settings.armature, settings)
+    contacts = ("left_sole", "right_sole")
+    goal = robot.com(q0) + np.array([0.0, 0.04, 0.02])
+    centroidal = CentroidalState(0.0, goal, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    reference = WholeBodyReference(0.0, q0, np.zeros(robot.model.nv), np.zeros(robot.model.nv), contacts,
+                                   standing_forces(robot, q0, contacts), centroidal)
+    for _ in range(int(1.5 / simulator.timestep)):
+        measured = simulator.measure()
+        simulator.step(controller.compute(measured.q, measured.v, reference).torque)
+    error = np.linalg.norm(simulator.measure().centroidal.com - goal)
+    assert (error < 0.005) == holds, f"CoM {1000 * error:.1f} mm from its reference"

@@ -29,7 +29,7 @@ from centroidal_lpg.scenario import load_scenario
 
 from ..reference import quasi_static_reference
 from .closed_loop import Experiment, RunLog, retimed_scenario, survived
-from .model import SimSettings
+from .model import SimSettings, link_effectors
 from .replan import ReplannerFactory, offline_plan
 from .simulator import Push, Simulator
 
@@ -109,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     factory = None
     if args.replan:
         factory = ReplannerFactory(robot, sequence, settings=ocp_settings)
-    simulator = Simulator(robot, SimSettings(terrain=scenario.terrain))
+    simulator = Simulator(robot, SimSettings(terrain=scenario.terrain,
+                                             contact_effectors=link_effectors(robot, sequence.effectors)))
     experiment = Experiment(robot, sequence, trajectory, simulator=simulator, replanner_factory=factory)
     pushes = tuple(parse_push(p, args.push_duration) for p in args.push)
     log, result = experiment.closed_loop(pushes) if args.loop == "closed" else experiment.open_loop(pushes)

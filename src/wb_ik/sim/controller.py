@@ -5,7 +5,7 @@ Decision variables: generalised acceleration dv (nv) and one 3D force per
 contact point of the effectors in contact. Constraints: the floating-base rows
 of the equations of motion, zero acceleration of every contact frame (with a
 velocity damping term), a linearised friction cone and a minimal normal force
-at every contact point, and the URDF torque limits. Costs: posture (PD
+at every contact point, the URDF torque and joint position limits. Costs: posture (PD
 around the reference acceleration; light on the limbs that a contact or a
 swing target already places), swing effectors (PD around their targets),
 the centroidal momentum rate that drives the *measured* CoM and angular
@@ -85,6 +85,8 @@ class ControllerSettings:
         force_weight: Weight of ||f - f_planned||^2 [1/N^2 scaled].
         contact_damping: Contact-frame velocity damping in the acceleration
             constraint [1/s].
+        joint_limit_horizon: The QP keeps every joint within its URDF limits
+            over this look-ahead at constant acceleration [s].
         friction_coefficient: Friction used in the controller's cone [-]
             (below the simulator's so that the planned forces do not slip).
         min_normal_force: Smallest normal force per contact point [N].
@@ -105,6 +107,7 @@ class ControllerSettings:
     angular_momentum_weight: float = 0.1
     force_weight: float = 1e-6
     contact_damping: float = 20.0
+    joint_limit_horizon: float = 0.1
     friction_coefficient: float = 0.5
     min_normal_force: float = 1.0
 
@@ -153,6 +156,9 @@ class TrackingController:
             compensated in the torques.
         armature: Rotor inertia of every joint [kg m^2], as in the plant.
         settings: Gains and weights.
+
+    Raises:
+        ValueError: The robot has a joint with more than one DoF.
     """
 
     def __init__(self, robot: RobotModel, effort_limit: np.ndarray, joint_damping: np.ndarray,
@@ -166,6 +172,10 @@ class TrackingController:
         self.settings = settings
         self._solvers: dict[tuple[str, ...], proxsuite.proxqp.dense.QP] = {}
         self._limb_dofs = {name: _chain_dofs(self.model, frame) for name, frame in robot.frame_ids.items()}
+        if self.model.nq - 7 != self.model.nv - 6:
+            raise ValueError(f"{robot.config.name}: the controller needs one-DoF joints (nq - 7 == nv - 6)")
+        # Joint position limits in joint order [rad], shape (2, nj).
+        self.position_limits = np.stack([self.model.lowerPositionLimit[7:], self.model.upperPositionLimit[7:]])
 
     def _solve(self, contacts: tuple[str, ...], *problem: np.ndarray) -> proxsuite.proxqp.dense.QP:
         # One solver per contact set: its dimensions depend on the contacts.
@@ -249,12 +259,13 @@ class TrackingController:
             b_eq[offset:offset + rows.shape[0]] = rhs
             offset += rows.shape[0]
 
-        # Inequalities: torque limits, then friction pyramid + min normal force.
+        # Inequalities: torque limits, friction pyramid + min normal force,
+        # joint position limits.
         nj = nv - 6
         n_cone = 5 * len(cone_rows)
-        c_in = np.zeros((nj + n_cone, n_var))
-        lower = np.zeros(nj + n_cone)
-        upper = np.zeros(nj + n_cone)
+        c_in = np.zeros((2 * nj + n_cone, n_var))
+        lower = np.zeros(2 * nj + n_cone)
+        upper = np.zeros(2 * nj + n_cone)
         damping_torque = self.joint_damping * v[6:]
         c_in[:nj, :nv] = mass_matrix[6:]
         c_in[:nj, nv:] = -jacobian_points[:, 6:].T
@@ -270,6 +281,16 @@ class TrackingController:
             upper[r0:r0 + 4] = 0.0
             lower[r0 + 4] = s.min_normal_force
             upper[r0 + 4] = 1e20
+        # The plant stops a joint at its URDF limit: an acceleration that would
+        # cross it within the horizon is one the QP would plan on and not get.
+        # The band always contains the braking acceleration, so it never
+        # conflicts with itself, even past a limit.
+        r0 = nj + n_cone
+        horizon = s.joint_limit_horizon
+        c_in[r0:, 6:nv] = np.eye(nj)
+        drift = q[7:] + horizon * v[6:]
+        lower[r0:] = 2.0 * (self.position_limits[0] - drift) / horizon**2
+        upper[r0:] = 2.0 * (self.position_limits[1] - drift) / horizon**2
 
         # Cost.
         hessian = np.zeros((n_var, n_var))
@@ -304,8 +325,11 @@ class TrackingController:
                 rotation_error = pin.log3(target.rotation @ placement.rotation.T)
                 desired[3:] = (target.angular_acceleration + s.effector_stiffness * rotation_error
                                + s.effector_damping * (target.angular_velocity - twist[3:]))
-                hessian[:nv, :nv] += s.effector_weight * jacobian.T @ jacobian
-                gradient[:nv] -= s.effector_weight * jacobian.T @ (desired - drift)
+                # A point contact (a hand on a rail) has no orientation to make:
+                # only its position is a task, the arm keeps its wrist free.
+                rows = 3 if self.robot.config.effectors[effector].kind == "point" else 6
+                hessian[:nv, :nv] += s.effector_weight * jacobian[:rows].T @ jacobian[:rows]
+                gradient[:nv] -= s.effector_weight * jacobian[:rows].T @ (desired - drift)[:rows]
         if s.momentum_weight > 0:
             ref = reference.centroidal
             mass = self.robot.mass

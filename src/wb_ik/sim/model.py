@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import RobotModel
@@ -37,7 +38,7 @@ class SimSettings:
             stands for the reflected motor inertia and keeps the stiff joint
             loop stable. The controller's Pinocchio model gets the same value.
         contact_effectors: Effectors that get a collision geometry (default:
-            every effector of the robot config whose frame is a link).
+            :func:`link_effectors`, every effector whose frame is a link).
         terrain: Static boxes of the world besides the ground plane (a
             scenario's stairs, stones, handrail), with the ground's friction.
     """
@@ -132,6 +133,29 @@ def _urdf_without_meshes(urdf_text: str) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+def link_effectors(robot: RobotModel, used: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Effectors that get a collision shape: every effector whose frame is a
+    link (the soles, point feet), plus those of ``used`` on a joint frame
+    (TALOS's grippers, when a plan holds a handrail). Grippers stay out by
+    default: a hand that no plan uses would only catch on the terrain."""
+    model_pin = robot.model
+    return tuple(name for name in robot.config.effectors
+                 if model_pin.frames[robot.frame_ids[name]].type != pin.FrameType.JOINT or name in used)
+
+
+def _effector_body(robot: RobotModel, name: str) -> tuple[str, np.ndarray]:
+    """MuJoCo body carrying an effector's frame, and the frame origin in that
+    body [m]: the link itself, or for a joint frame the link the joint moves."""
+    model_pin = robot.model
+    frame = model_pin.frames[robot.frame_ids[name]]
+    if frame.type != pin.FrameType.JOINT:
+        return frame.name, np.zeros(3)
+    for candidate in model_pin.frames:
+        if candidate.parentJoint == frame.parentJoint and candidate.type == pin.FrameType.BODY:
+            return candidate.name, (candidate.placement.inverse() * frame.placement).translation.copy()
+    raise ConfigError(robot.config.name, f"effectors.{name}.frame", f"joint '{frame.name}' moves no link")
+
+
 def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings()) -> MujocoRobot:
     """Compile the MuJoCo model of a robot standing on a flat ground at z = 0.
 
@@ -167,16 +191,14 @@ def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings())
     joint_names = tuple(model_pin.names[i] for i in range(2, model_pin.njoints))
     effectors = settings.contact_effectors
     if effectors is None:
-        # Effectors on joint frames (TALOS grippers) have no body to hold a geom.
-        effectors = tuple(name for name in robot.config.effectors
-                          if spec.body(model_pin.frames[robot.frame_ids[name]].name) is not None)
+        effectors = link_effectors(robot)
     sole_geom_names: dict[str, str] = {}
     for name in effectors:
         effector = robot.config.effectors[name]
-        frame = model_pin.frames[robot.frame_ids[name]]
-        body = spec.body(frame.name)
+        body_name, offset = _effector_body(robot, name)
+        body = spec.body(body_name)
         if body is None:
-            raise ConfigError(robot.config.name, f"effectors.{name}.frame", f"'{frame.name}' is not a MuJoCo body")
+            raise ConfigError(robot.config.name, f"effectors.{name}.frame", f"'{body_name}' is not a MuJoCo body")
         geom_name = f"{name}_collision"
         if effector.kind == "planar":
             body.add_geom(name=geom_name, type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -184,7 +206,7 @@ def build_mujoco_robot(robot: RobotModel, settings: SimSettings = SimSettings())
                           pos=[0.0, 0.0, SOLE_THICKNESS / 2], mass=0.0, friction=friction)
         else:
             body.add_geom(name=geom_name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[POINT_FOOT_RADIUS, 0, 0],
-                          pos=[0.0, 0.0, 0.0], mass=0.0, friction=friction)
+                          pos=offset, mass=0.0, friction=friction)
         sole_geom_names[name] = geom_name
     for name in joint_names:
         joint = spec.joint(name)

@@ -42,7 +42,7 @@ from centroidal_lpg.trajectory import CentroidalState
 
 from .closed_loop import RunLog, fallen
 from .controller import ControllerSettings, TrackingController, WholeBodyReference, standing_forces
-from .model import SimSettings
+from .model import SimSettings, link_effectors
 from ..reference import quasi_static_reference
 from .reference import PlanReference, initial_configuration
 from .simulator import ContactWrench, MeasuredState, Push, Simulator
@@ -58,7 +58,9 @@ class SimNode(CountingNode):
     Parameters (ROS):
         robot (str): Robot [talos].
         scenario (str): Scenario name or YAML path whose ``terrain`` boxes
-            are built into the world (stairs, handrail); '' for flat ground [''].
+            are built into the world (stairs, handrail), and whose effectors
+            on joint frames (a gripper on the handrail) get a collision
+            sphere; '' for flat ground [''].
         physics_rate (float): Physics steps per second [Hz] [500].
         publish_rate (float): Measurement publishing rate [Hz] [100].
         push_duration (float): Duration of a push from the ``push`` topic [s] [0.1].
@@ -85,8 +87,12 @@ class SimNode(CountingNode):
         if self.plan_source not in PLAN_SOURCES:
             raise ValueError(f"plan_source '{self.plan_source}' is not one of {PLAN_SOURCES}")
         self.robot = load_robot(robot_name)
-        terrain = load_scenario(scenario).terrain if scenario else ()
-        self.simulator = Simulator(self.robot, SimSettings(timestep=1.0 / physics_rate, terrain=terrain))
+        terrain, used = (), ()
+        if scenario:
+            loaded = load_scenario(scenario)
+            terrain, used = loaded.terrain, loaded.sequence.effectors
+        self.simulator = Simulator(self.robot, SimSettings(timestep=1.0 / physics_rate, terrain=terrain,
+                                                           contact_effectors=link_effectors(self.robot, used)))
         mj = self.simulator.mj
         self.controller = TrackingController(self.robot, mj.effort_limit, mj.joint_damping,
                                              self.simulator.settings.armature, ControllerSettings.task_space())
@@ -160,7 +166,7 @@ class SimNode(CountingNode):
         if self.plan is not None and self.sequence is not None:
             plan_time = float(np.clip(measured.time - self.start_s, 0.0, self.sequence.duration))
             return self.plan.at(plan_time)
-        contacts = tuple(self.simulator.mj.sole_geoms)
+        contacts = link_effectors(self.robot)  # feet, not the hands a scenario may use
         nv = self.robot.model.nv
         hold = CentroidalState(measured.time, self.robot.com(self.q_posture), np.zeros(3), np.zeros(3),
                                np.zeros(3), np.zeros(3))
