@@ -33,7 +33,8 @@ class SimSettings:
 
     Attributes:
         timestep: Physics step [s] (0.002 = 500 Hz).
-        ground_friction: Coulomb friction of the ground and the soles [-].
+        ground_friction: Coulomb friction of the ground, the terrain boxes and the
+            robot's collision shapes [-].
         armature: Rotor inertia added to every actuated joint [kg m^2]; it
             stands for the reflected motor inertia and keeps the stiff joint
             loop stable. The controller's Pinocchio model gets the same value.
