@@ -193,10 +193,11 @@ def main() -> None:
     results["horizon"] = horizon(robot, 2.0, tick)
     results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False)
     results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
+    results["machine"]["load_average_end"] = os.getloadavg()  # other jobs share the cores: report both ends
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2))
-    print(f"\nTable I (load average {results['machine']['load_average'][0]:.1f} on "
-          f"{results['machine']['cpu_count']} cores)")
+    print(f"\nTable I (load average {results['machine']['load_average'][0]:.1f} at the start, "
+          f"{results['machine']['load_average_end'][0]:.1f} at the end, on {results['machine']['cpu_count']} cores)")
     print(f"{'experiment':18} {'control':7} {'motion':>7} {'total':>8} {'solver':>8} {'iter':>5} {'per it':>8} "
           f"{'interp.':>8} {'paper':>7} {'x':>6}")
     for row in results["table1"]:
