@@ -15,6 +15,8 @@ RUN := source $(VENV)/bin/activate && source ros2_ws/install/setup.sh &&
 SCENARIO ?= flat_walk
 # The demo ticks the LPG at 20 Hz of simulated time (each tick is a full re-solve).
 DEMO_RATE ?= 100
+# the closed loop in MuJoCo re-plans at 20 Hz (docs/simulation.md's results)
+SIM_RATE ?= 20
 QUICK ?=
 # SIM=1: `make demo` simulates the robot in MuJoCo (closed loop).
 SIM ?=
@@ -39,11 +41,11 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	touch $@
 
 demo: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --compiled $(if $(SIM),--sim,)
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(if $(SIM),$(SIM_RATE),$(DEMO_RATE)) --compiled $(if $(SIM),--sim,)
 
 # The same run with TALOS simulated in MuJoCo, closed loop: `make demo-sim` or `make demo SIM=1`.
 demo-sim: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(DEMO_RATE) --compiled --sim
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(SIM_RATE) --compiled --sim
 
 # The same run with one OS process per node (wall clock).
 demo-processes: setup
