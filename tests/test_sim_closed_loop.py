@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from centroidal_lpg.ocp import OcpSettings
 from centroidal_lpg.robot import load_robot
 from wb_ik.sim import Push
 from wb_ik.sim.closed_loop import Experiment, retimed_scenario, survived
@@ -16,15 +17,17 @@ from wb_ik.sim.replan import offline_plan
 
 pytestmark = pytest.mark.slow
 
-PUSH_IMPULSE = 30.0
-"""Lateral (outward) impulse [N s] of the push test, 0.1 s long."""
+PUSH_IMPULSE = 25.0
+"""Forward impulse [N s] of the push test, 0.1 s long (bench_closed_loop.py:
+the closed loop survives 30 N s forward, the open-loop replay 22.5)."""
 
 
 @pytest.fixture(scope="module")
 def experiment():
     robot = load_robot("talos")
     sequence = retimed_scenario("flat_walk", 0.25, 2)  # the scenario's own timing, 2 steps
-    return Experiment(robot, sequence, offline_plan(robot, sequence))
+    # The wrench control, as the pipeline (see bench_closed_loop.py).
+    return Experiment(robot, sequence, offline_plan(robot, sequence, OcpSettings.from_yaml(control="wrench")))
 
 
 def test_short_walk_tracks_the_ocp_plan(experiment):
@@ -41,8 +44,10 @@ def test_short_walk_tracks_the_ocp_plan(experiment):
 
 
 def test_push_in_single_support_closed_vs_open_loop(experiment):
+    # The open-loop replay walks unpushed: the push, not the replay, tells them apart.
+    assert survived(experiment.open_loop()[1])
     single_support_start = float(experiment.sequence.start_times[1])
-    push = Push(np.array([0.0, PUSH_IMPULSE / 0.1, 0.0]), single_support_start + 0.3, 0.1)
+    push = Push(np.array([PUSH_IMPULSE / 0.1, 0.0, 0.0]), single_support_start + 0.3, 0.1)
     _, closed = experiment.closed_loop((push,))
     _, open_ = experiment.open_loop((push,))
     assert survived(closed)

@@ -3,7 +3,7 @@
     python tests/benchmarks/bench_closed_loop.py [--quick]
 
 TALOS walks the first two steps of flat_walk at the scenario's timing
-(0.8 s swings, 0.25 s double supports) on the centroidal OCP's plan. A push
+(0.8 s swings, 0.25 s double supports) on the centroidal OCP's plan (wrench control). A push
 of 0.1 s hits the base during the first single support (0.3 s after
 lift-off), in four directions. For each direction and each loop, bisection on the impulse finds
 the largest one survived (no fall, final CoM within 5 cm of the plan's,
@@ -37,6 +37,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from centroidal_lpg.ocp import OcpSettings  # noqa: E402
 from centroidal_lpg.robot import load_robot  # noqa: E402
 from centroidal_lpg.scenario import load_scenario  # noqa: E402
 from wb_ik.sim import Push  # noqa: E402
@@ -111,7 +112,11 @@ def main() -> None:
     # The scenario's own timing (0.25 s double supports), first two steps.
     sequence = retimed_scenario("flat_walk", 0.25, steps=2)
     print("solving the centroidal OCP of the push runs and of the whole walk ...", flush=True)
-    experiment = Experiment(robot, sequence, offline_plan(robot, sequence))
+    # The wrench control, as the pipeline: the point-force optimum keeps the
+    # single-support CoP within 5 mm of the sole's edge, and a replay of a run
+    # that follows it that closely drifts off unpushed (no open-loop baseline).
+    ocp_settings = OcpSettings.from_yaml(control="wrench")
+    experiment = Experiment(robot, sequence, offline_plan(robot, sequence, ocp_settings))
     push_start = float(sequence.start_times[1]) + PUSH_DELAY
     rows = []
     with tqdm(total=len(directions) * 2 * (iterations + 1) + 1, desc="push runs", unit="run") as bar:
@@ -127,7 +132,7 @@ def main() -> None:
 
     replan_rows = []
     if not args.quick:
-        factory = ReplannerFactory(robot, sequence)
+        factory = ReplannerFactory(robot, sequence, settings=ocp_settings)
         replanning = Experiment(robot, sequence, experiment.trajectory, experiment.simulator,
                                 replanner_factory=factory)
         replan_iterations = 3
@@ -140,7 +145,7 @@ def main() -> None:
                             "solve_failures": factory.failures})
 
     full = load_scenario("flat_walk").sequence
-    walk = Experiment(robot, full, offline_plan(robot, full), experiment.simulator)
+    walk = Experiment(robot, full, offline_plan(robot, full, ocp_settings), experiment.simulator)
     log, result = walk.closed_loop()
     controller_ms = 1e3 * log.controller_time_s / len(log.times)
 
@@ -169,14 +174,14 @@ def main() -> None:
         "realtime_factor_cpu": round(result.realtime_factor_cpu, 3),
         "controller_ms_per_step": round(controller_ms, 3),
         "physics_rate_hz": result.physics_rate,
-        "walk": {"scenario": "flat_walk", "plan": "centroidal OCP, whole sequence",
+        "walk": {"scenario": "flat_walk", "plan": "centroidal OCP (wrench control), whole sequence",
                  "duration_s": round(full.duration, 3),
                  "completed": result.completed, "max_com_error_m": round(result.max_com_error, 4),
                  "max_foot_slip_m": round(result.max_foot_slip, 4),
                  "max_placement_error_m": round(result.max_placement_error, 4)},
         "push_setup": {"scenario": "flat_walk, first 2 steps, its own timing", "duration_s": PUSH_DURATION,
                        "start_after_lift_off_s": PUSH_DELAY, "applied_at": "base link CoM",
-                       "plan": "centroidal OCP (centroidal_lpg.ocp), whole sequence, offline",
+                       "plan": "centroidal OCP (centroidal_lpg.ocp, wrench control), whole sequence, offline",
                        "closed_loop": "task-space QP on the measured CoM / angular momentum, no re-planning",
                        "open_loop": "joint-space replay of the unpushed closed-loop run, no centroidal feedback",
                        "replanning": "OCP over 2 s from the measured (c, dc, L/m) every 0.1 s, warm-started",
