@@ -64,6 +64,19 @@ def test_consistency_check_accepts_fwc_and_flags_corrupted_forces():
     gone = check_consistency(ocp, sequence, solution.grid, dataclasses.replace(solution.trajectory, contact_forces=missing))
     assert not gone.consistent and gone.missing_nodes == 1
 
+    # No distribution at a ballistic node (the planned wrench is zero): zero forces reproduce it.
+    ballistic = dataclasses.replace(solution.trajectory, contact_forces=missing,
+                                    com_acceleration=solution.trajectory.com_acceleration.copy(),
+                                    angular_momentum_rate=solution.trajectory.angular_momentum_rate.copy())
+    for name in ballistic.contact_forces:
+        ballistic.contact_forces[name][0] = np.nan
+    ballistic.com_acceleration[0] = [0.0, 0.0, -9.81]
+    ballistic.angular_momentum_rate[0] = 0.0
+    flight = check_consistency(ocp, sequence, solution.grid, ballistic)
+    assert flight.missing_nodes == 0 and flight.force_residual < 1e-3
+    ballistic.com_acceleration[0] = [0.0, 0.0, -9.0]  # 0.08 mg that no force explains
+    assert check_consistency(ocp, sequence, solution.grid, ballistic).missing_nodes == 1
+
     # Tangential forces beyond mu f_n on one support point: out of the cone.
     sliding = {k: v.copy() for k, v in solution.trajectory.contact_forces.items()}
     patch = sequence.phases[0].contact("right_sole")

@@ -19,9 +19,11 @@ class Consistency:
     """Worst violations over the nodes of a trajectory.
 
     Attributes:
-        consistent: Every node has finite forces inside their cones that
-            reproduce the planned rates within the tolerances.
-        missing_nodes: Nodes without a force distribution (NaN forces).
+        consistent: Every node has finite forces inside their cones (zero
+            forces where the distribution is NaN) that reproduce the planned
+            rates within the tolerances.
+        missing_nodes: Nodes without a force distribution (NaN forces) whose
+            wrench zero forces do not reproduce within the tolerances either.
         cone_violation: Largest ``||f_t|| - mu f_n`` over the points, per unit weight [-].
         force_residual: Largest ``|sum f - m (ddc + g)|`` per unit weight [-].
         torque_residual: Largest ``|sum (p - c) x f - dL/dt|`` per unit weight [m].
@@ -58,6 +60,9 @@ def check_consistency(ocp: CentroidalOcp, sequence: ContactSequence, grid: Shoot
         for name, points_world in points.items():
             forces = trajectory.contact_forces[name][k]
             if not np.all(np.isfinite(forces)):
+                # No exact distribution: zero forces (always in the cones) stand in, and the
+                # residuals below decide. They explain a wrench at the cones' apex (a ballistic
+                # instant, 1e-4 mg) whose squared cone row the solver left at -1e-8.
                 finite = False
                 continue
             patch = sequence.phases[phase_index].contact(name) or sequence.phases[grid.phase_of_interval[k - 1]].contact(name)
@@ -67,13 +72,14 @@ def check_consistency(ocp: CentroidalOcp, sequence: ContactSequence, grid: Shoot
             cone = max(cone, float(np.max(tangential - patch.friction_coefficient * normal_part)) / weight)
             total_force += forces.sum(axis=0)
             total_torque += np.cross(points_world - trajectory.com[k], forces).sum(axis=0)
-        if not finite:
+        expected_force = trajectory.mass * (trajectory.com_acceleration[k] - gravity)
+        node_force = float(np.linalg.norm(total_force - expected_force)) / weight
+        node_torque = float(np.linalg.norm(total_torque - trajectory.angular_momentum_rate[k])) / weight
+        if not finite and max(node_force, node_torque) > residual_tolerance:
             missing += 1
             continue
-        expected_force = trajectory.mass * (trajectory.com_acceleration[k] - gravity)
-        force_residual = max(force_residual, float(np.linalg.norm(total_force - expected_force)) / weight)
-        torque_residual = max(torque_residual,
-                              float(np.linalg.norm(total_torque - trajectory.angular_momentum_rate[k])) / weight)
+        force_residual = max(force_residual, node_force)
+        torque_residual = max(torque_residual, node_torque)
     consistent = (missing == 0 and cone <= cone_tolerance and force_residual <= residual_tolerance
                   and torque_residual <= residual_tolerance)
     return Consistency(consistent, missing, cone, force_residual, torque_residual)

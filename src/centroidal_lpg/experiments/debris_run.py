@@ -10,6 +10,7 @@ JSON-lines file as they finish, so an interrupted run keeps its results and
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -145,7 +146,9 @@ class DebrisWorker:
                 result.update(converged=solution.converged, status=solution.status,
                               iterations=solution.iterations, solve_s=solution.solve_time_s,
                               setup_s=solution.timings["parameters_s"])
-                if not solution.converged:
+                # ``converged`` also needs finite forces; a solver success whose wrench has no exact
+                # force distribution at some node is the check's ``no_force_distribution``, below.
+                if not ocp.solver.stats().get("success", False):
                     result["reason"] = f"ocp_{solution.status}"
                 else:
                     start = time.perf_counter()
@@ -157,8 +160,11 @@ class DebrisWorker:
                     if not check.consistent:
                         result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
                 if result["ocp_success"] and self.config.with_ik:
+                    # the check accepted zero forces where the exact distribution is NaN: so does the IK
+                    forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
+                    trajectory = dataclasses.replace(solution.trajectory, contact_forces=forces)
                     start = time.perf_counter()
-                    report = self.ik().track(sequence, solution.trajectory, dt=self.config.ik_dt).report
+                    report = self.ik().track(sequence, trajectory, dt=self.config.ik_dt).report
                     result.update(ik_s=time.perf_counter() - start, ik_message=report.message,
                                   ik_com_rms_m=report.com_rms_m, ik_limit_violations=report.limit_violations)
                     kinds = [] if report.success else ik_failure_kinds(report.message)
