@@ -94,7 +94,8 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
                         "scenario_s_mean": float(sum(spent) / len(spent)) if spent else None,
                         "records": str(out / "debris_records.jsonl"),
                         "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
-                        + (f" --n {requested}" if args.n else "")}
+                        + (f" --n {requested}" if args.n else "")
+                        + (f" --workers {args.workers}" if args.workers != 2 else "")}
     path = _debris_json(args, out)
     path.write_text(json.dumps(summary, indent=2))
     print(table2_markdown(summary))
