@@ -15,9 +15,11 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from pipeline_fixtures import domain_id_for, lpg_msgs  # noqa: F401
 
@@ -30,7 +32,7 @@ from centroidal_lpg.mpc import RecedingHorizon  # noqa: E402
 from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_STREAM  # noqa: E402
 from centroidal_lpg.nodes.conversions import sequence_from_msg, time_from_msg, xyz_of  # noqa: E402
 from centroidal_lpg.ocp import OcpSettings  # noqa: E402
-from centroidal_lpg.robot import load_robot  # noqa: E402
+from centroidal_lpg.robot import CONFIG_DIR, load_robot  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RATE = 10.0  # lpg ticks per second of wall time
@@ -49,7 +51,20 @@ def _lpg(env: dict) -> subprocess.Popen:
                              "--horizon", "2.0", "--control", "wrench"], env=env)
 
 
-def test_killed_lpg_restarts_and_the_walk_completes():
+def _long_walk(folder: Path) -> Path:
+    """The flat walk with twice its steps (10.6 s): a restart slowed by a loaded
+    machine (up to 6 s seen) still lands mid-walk, with time left to converge."""
+    scenario = yaml.safe_load((CONFIG_DIR / "scenarios" / "flat_walk.yaml").read_text())
+    steps = scenario["steps"][:-1]
+    scenario["steps"] = steps + [{**step, "xyz": [step["xyz"][0] + 0.6, *step["xyz"][1:]]} for step in steps] + [
+        {"effector": "right_sole", "xyz": [1.2, -0.085, 0.0]}]
+    scenario["terrain"] = [{"xyz": [0.6, 0.0, -0.025], "size": [2.0, 1.0, 0.05]}]
+    path = folder / "long_walk.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    return path
+
+
+def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     domain = domain_id_for(63)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     context = rclpy.Context()
@@ -78,7 +93,7 @@ def test_killed_lpg_restarts_and_the_walk_completes():
         _wait(lambda: watcher.count_publishers("/centroidal_reference") == 1
               and watcher.count_publishers("/ik/centroidal_state") == 1, "the lpg and ik nodes")
         processes.append(subprocess.Popen([sys.executable, "-m", "centroidal_lpg.nodes.contact_sequence_node",
-                                           "--scenario", "flat_walk", "--start-delay", "1.0"], env=env))
+                                           "--scenario", str(_long_walk(tmp_path)), "--start-delay", "1.0"], env=env))
         _wait(lambda: sequences, "the contact sequence")
         sequence, start_s = sequence_from_msg(sequences[0])
 
@@ -132,7 +147,8 @@ def test_killed_lpg_restarts_and_the_walk_completes():
     for k in range(int(np.floor(resumed * RATE)) + 1):
         assert mpc.step(k / RATE).ok
     expected = mpc.plan.state_at(resumed)
-    assert np.linalg.norm(xyz_of(after[0].com) - expected.com) < 0.01
+    # 5 mm idle; 15 mm with two CPU burners beside the test (a 4.5 s restart: other catch-up strides)
+    assert np.linalg.norm(xyz_of(after[0].com) - expected.com) < 0.02
     lpg_after = [s for received, s in statuses if received > killed_at and s.source == "lpg"]
     assert lpg_after and all(s.active_plan_id == sequence.plan_id for s in lpg_after if s.level != s.WARN)
     assert sum(s.converged for s in lpg_after) >= 0.9 * len(lpg_after)
@@ -149,7 +165,7 @@ def test_killed_lpg_restarts_and_the_walk_completes():
     ik_by_stamp = {time_from_msg(m.header.stamp): m for m in ik_states}
     tracked = [(ik_by_stamp[time_from_msg(r.header.stamp)], r) for r in after
                if time_from_msg(r.header.stamp) in ik_by_stamp]
-    assert len(tracked) >= len(after) - 2
+    assert len(tracked) >= 0.8 * len(after)  # all but 2 idle; a loaded IK node skips a few (42 of 49 seen)
     assert not [s for _, s in statuses if s.source == "ik" and s.level == lpg_msgs.SolverStatus.ERROR]
     errors = np.array([np.linalg.norm(xyz_of(i.com) - xyz_of(r.com)) for i, r in tracked])
     print(f"IK CoM error after the restart [mm]: {np.round(errors * 1e3, 1).tolist()}")

@@ -110,6 +110,8 @@ class RecedingHorizon:
         self.horizon_s = float(horizon_s)
         count = intervals or max(4, int(round(settings.intervals_per_second * horizon_s)))
         self.ocp = CentroidalOcp(robot, settings, count)
+        # every tick after the first warm-starts: build that solver now, not in the second tick
+        self.ocp.warm_solver  # noqa: B018
         self.sequence: ContactSequence | None = None
         self._solution: OcpSolution | None = None
         self._plan: CentroidalTrajectory | None = None
