@@ -6,7 +6,7 @@ from scipy.optimize import nnls
 
 from centroidal_lpg.cwc import ExactCwc, exact_cwc_contains, force_distribution, linear_cwc, make_contact_set, wrench_map
 from centroidal_lpg.cwc.examples import talos_stance
-from centroidal_lpg.cwc.rays import rotation_contact_to_world, wrench_rays
+from centroidal_lpg.cwc.rays import rotation_contact_to_world
 from centroidal_lpg.exceptions import SolverError
 
 UP = np.array([0.0, 0.0, 1.0])

@@ -10,7 +10,6 @@ this process publishes the plans on ``contact_plan`` and watches
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -28,6 +27,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from centroidal_lpg.nodes.common import QOS_PLAN, QOS_STREAM  # noqa: E402
 from centroidal_lpg.nodes.conversions import time_from_msg  # noqa: E402
+from centroidal_lpg.nodes.process import stop_processes  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RATE = 10.0  # lpg ticks per second
@@ -90,21 +90,15 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
         published: dict[int, float] = {}
         for k in range(PLANS):
             plan_id = FIRST_ID + k
-            plans.publish(_plan(plan_id, 0.05 + 0.001 * k))
             published[plan_id] = time.time()
+            plans.publish(_plan(plan_id, 0.05 + 0.001 * k))
             time.sleep(max(0.0, flood_start + (k + 1) * FLOOD_S / PLANS - time.time()))
         flood_end = time.time()
         newest = FIRST_ID + PLANS - 1
         _wait(lambda: any(m.active_plan_id == newest for m in lpg()), "the newest plan to become active", 10.0)
         time.sleep(1.0)
     finally:
-        for process in processes:
-            process.send_signal(signal.SIGINT)
-        for process in processes:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
+        stop_processes(processes)
         executor.shutdown()
         spinner.join(timeout=5)
         node.destroy_node()
@@ -132,12 +126,13 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
     assert 0.7 * expected_ticks <= len(window) <= expected_ticks + 2
     assert len(set(active)) <= len(window) and len(set(active)) < PLANS / 4
     assert lag_s < LATENCY_PERIODS / RATE
-    # plans only move forward, each active plan is one that was sent before its tick, and the status says which
+    # plans only move forward, each active plan was sent before its tick ended (a tick is stamped when it starts
+    # and takes the newest plan when it activates, a few ms later), and the status says which
     assert all(b >= a for a, b in zip(active, active[1:]))
     assert all(m.active_plan_id == m.plan_id for m in ticks)
     for m in ticks:
         if m.active_plan_id >= FIRST_ID:
-            assert published[m.active_plan_id] <= time_from_msg(m.header.stamp)
+            assert published[m.active_plan_id] <= time_from_msg(m.header.stamp) + 1.0 / RATE
     # the lpg took the newest plan it had at each tick: no tick ran a plan
     # older than one sent LATENCY_PERIODS before it (DDS and validation latency)
     for m in ticks:

@@ -31,6 +31,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from centroidal_lpg.mpc import RecedingHorizon  # noqa: E402
 from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_STREAM  # noqa: E402
 from centroidal_lpg.nodes.conversions import sequence_from_msg, time_from_msg, xyz_of  # noqa: E402
+from centroidal_lpg.nodes.process import stop_processes  # noqa: E402
 from centroidal_lpg.ocp import OcpSettings  # noqa: E402
 from centroidal_lpg.robot import CONFIG_DIR, load_robot  # noqa: E402
 
@@ -113,13 +114,7 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
         for process in processes:
             assert process.poll() is None or process is first, "a node process died"
     finally:
-        for process in reversed(processes):
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-                try:
-                    process.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    process.kill()
+        stop_processes(processes[::-1])
         executor.shutdown()
         spinner.join(timeout=5)
         watcher.destroy_node()

@@ -126,7 +126,6 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
     recorder = subprocess.Popen(command, env=env)
     try:
         wait_until(lambda: publisher.get_subscription_count() > 0, timeout_s=30)
-        killed = {bytes(i.endpoint_gid) for i in source.get_subscriptions_info_by_topic("/lpg/status")}
         for k in range(50):
             publisher.publish(lpg_msgs.SolverStatus(iterations=k, source=token))
             time.sleep(0.002)

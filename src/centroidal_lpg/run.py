@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -517,6 +516,7 @@ def run_processes(options: RunOptions) -> Path:
 
     from .bag.writer import fresh_bag_path
     from .nodes.common import QOS_STREAM
+    from .nodes.process import stop_processes
 
     default_ros_environment()
     bag = fresh_bag_path(options.bag_path())
@@ -561,13 +561,7 @@ def run_processes(options: RunOptions) -> Path:
                 raise SystemExit("a node process exited early")
         time.sleep(0.5)
     finally:
-        for process in reversed(processes):  # the recorder stops last
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-                try:
-                    process.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    process.kill()
+        stop_processes(processes[::-1])  # the recorder stops last
         watcher.destroy_node()
         rclpy.try_shutdown()
     return bag

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
 
 import rclpy
@@ -34,3 +36,16 @@ def spin_node(node_class: type, ros_args: list[str], parameters: dict) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def stop_processes(processes: list[subprocess.Popen], timeout_s: float = 10.0) -> None:
+    """SIGINT each running process in turn, so that it shuts down cleanly (the
+    recorder closes its bag), and SIGKILL one still running after
+    ``timeout_s`` [s]."""
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                process.kill()
