@@ -334,6 +334,11 @@ class WholeBodyIk:
         else:
             qp.update(H=hessian, g=gradient, A=eq_rows, b=eq_targets, l=lower, u=upper)
             qp.solve()
+            if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED:
+                # after a jump of the reference (a restarted lpg) the previous solution is a poor start
+                qp.settings.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+                qp.solve()
+                qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return qp.results.x.copy(), qp.results.info.status
 
     # ------------------------------------------------------- initial posture
