@@ -163,9 +163,9 @@ class SteppedPipeline:
         self._thread.start()
         self.time_s = 0.0
         self.ticks = 0
-        # Outputs sent so far, kept by the runner: a restarted lpg node counts from 0 again.
-        self.references_sent = 0
-        self.trajectories_sent = 0
+        # lpg ticks that published (a reference and a horizon each), kept by the runner:
+        # a restarted lpg node counts from 0 again.
+        self.plans_sent = 0
         self._retired: dict[str, int] = {}
         self._wait_for_graph()
 
@@ -218,11 +218,11 @@ class SteppedPipeline:
         """Wait until the IK (and the sim) consumed every reference and the
         recorder holds every message published so far."""
         if self.ik is not None:
-            _wait(lambda: self.ik.steps + self.ik.ignored >= self.references_sent, "the IK to take the references")
+            _wait(lambda: self.ik.steps + self.ik.ignored >= self.plans_sent, "the IK to take the references")
             joint_states = self.ik.published.get("/joint_states", 0)
             _wait(lambda: self.viz.frames >= joint_states, "the viz node to draw every joint state")
         if self.sim is not None:
-            _wait(lambda: self.sim.trajectory_messages >= self.trajectories_sent,
+            _wait(lambda: self.sim.trajectory_messages >= self.plans_sent,
                   "the sim node to take the horizons")
 
         def recorded() -> bool:
@@ -265,9 +265,7 @@ class SteppedPipeline:
                   and time_from_msg(self.lpg._measured.header.stamp) >= self.time_s - 1e-9,
                   "the lpg node to receive the measured state")
         report = self.lpg.tick(self.time_s)
-        if report.published:
-            self.references_sent += 1
-            self.trajectories_sent += 1
+        self.plans_sent += bool(report.published)
         self.ticks += 1
         self.settle()
         return report
@@ -312,10 +310,7 @@ class SteppedPipeline:
         self._wait_for_graph()
         _wait(lambda: self.lpg._pending is not None, "the restarted lpg node to receive the running plan")
         if outage_s > 0:
-            if self.sim is None:
-                self.set_time(self.time_s + outage_s)
-            else:
-                self.set_time(self.sim.time_s + outage_s)
+            self.set_time(self.time_s + outage_s)  # with the sim, set_time keeps time_s at the physics' time
         self.settle()
         return build_s
 

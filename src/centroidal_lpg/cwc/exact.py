@@ -12,6 +12,7 @@ tolerances below are relative.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import clarabel
 import numpy as np
@@ -84,11 +85,18 @@ class ExactCwc:
             rotation = rotation_contact_to_world(normal)
             self.cone_rows[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.vstack([mu * normal, rotation[:, 0], rotation[:, 1]])
         self.cones = [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(3)] * n
-        # the distribution program's data, built once: an OCP solution asks for one per node
-        self._least_norm = np.linalg.pinv(self.wrench_map)
-        self._distribution_matrices = (sparse.csc_matrix(np.eye(3 * n)),
-                                       sparse.csc_matrix(np.vstack([self.wrench_map, -self.cone_rows])))
         self._distribution_solver: clarabel.DefaultSolver | None = None  # set up once, then only b changes
+
+    # The distribution program's data, built on the first distribution (membership
+    # tests never need it) and kept: an OCP solution asks for one per node.
+    @cached_property
+    def _least_norm(self) -> np.ndarray:
+        return np.linalg.pinv(self.wrench_map)
+
+    @cached_property
+    def _distribution_matrices(self) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
+        return (sparse.csc_matrix(np.eye(3 * self.contacts.size)),
+                sparse.csc_matrix(np.vstack([self.wrench_map, -self.cone_rows])))
 
     @classmethod
     def from_arrays(cls, points_world, normals_world, mu, reference_point=None) -> "ExactCwc":

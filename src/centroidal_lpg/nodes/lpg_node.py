@@ -161,14 +161,15 @@ class LpgNode(CountingNode):
 
     def _mpc(self, robot_name: str) -> RecedingHorizon:
         if robot_name not in self._horizons:
+            robot = load_robot(robot_name)
             try:
-                horizon = RecedingHorizon(load_robot(robot_name), self.settings, horizon_s=self.horizon)
+                horizon = RecedingHorizon(robot, self.settings, horizon_s=self.horizon)
             except ConfigError as error:
                 if not self.settings.compiled:
                     raise
                 self.get_logger().warning(f"{error}; running the OCP interpreted")
                 self.settings = dataclasses.replace(self.settings, compiled=False)
-                horizon = RecedingHorizon(load_robot(robot_name), self.settings, horizon_s=self.horizon)
+                horizon = RecedingHorizon(robot, self.settings, horizon_s=self.horizon)
             self._horizons[robot_name] = horizon
         return self._horizons[robot_name]
 

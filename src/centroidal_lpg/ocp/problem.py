@@ -229,9 +229,11 @@ class CentroidalOcp:
             mask.append(low == high)  # equal bounds as an inequality leave an interior point no interior
         return mask
 
-    def step_length(self, h_nominal: ca.SX, scale: ca.SX, scaled: ca.SX) -> ca.SX:
+    @staticmethod
+    def step_length(h_nominal, scale, scaled):
         """Interval duration [s]: the nominal one, times the time scale on
-        the intervals of a phase (``scaled`` = 1), not on the at-rest tail."""
+        the intervals of a phase (``scaled`` = 1), not on the at-rest tail
+        (CasADi expressions in the OCP, arrays in :meth:`retime`)."""
         return h_nominal * (1 + scaled * (scale - 1))
 
     # ------------------------------------------------------------------ build
@@ -758,7 +760,7 @@ class CentroidalOcp:
             intervals in the window gained.
         """
         scaled, _ = self.scale_flags(sequence, grid)
-        steps = grid.durations * (1 + scaled * (primal[self.scale_index[:-1]] - 1))
+        steps = self.step_length(grid.durations, primal[self.scale_index[:-1]], scaled)
         times = grid.times[0] + np.concatenate([[0.0], np.cumsum(steps)])
         gain = np.zeros(len(sequence.phases))
         np.add.at(gain, grid.phase_of_interval, (steps - grid.durations) * scaled)
