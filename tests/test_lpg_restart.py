@@ -166,5 +166,7 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     assert len(ik_errors) <= 2 and all(t < plan_time(after[len(after) // 2]) for t in ik_errors), ik_errors
     errors = np.array([np.linalg.norm(xyz_of(i.com) - xyz_of(r.com)) for i, r in tracked])
     print(f"IK CoM error after the restart [mm]: {np.round(errors * 1e3, 1).tolist()}")
-    # the IK stood still during the outage: it converges onto the resumed plan
-    assert errors[-1] < 0.01 and errors[-1] < 0.1 * errors[0]
+    # the IK stood still during the outage: it converges onto the resumed plan. Its
+    # largest error, not its first, is the jump: the watcher may miss the restarted
+    # lpg's first references while the IK already stepped on them (CI: 0.0 mm first).
+    assert errors[-1] < 0.005 and errors[-1] < 0.1 * errors.max()
