@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from centroidal_lpg.cwc import ExactCwc
 from centroidal_lpg.experiments.consistency import check_consistency
 from centroidal_lpg.experiments.debris import DebrisTiming, debris_scenario
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, formulation_settings, intervals_for,
@@ -101,3 +102,66 @@ def test_full_debris_cwc_converges_at_the_default_tolerance():
     assert solution.converged and solution.iterations < 60
     check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
     assert check.consistent and check.missing_nodes == 0
+
+
+@pytest.mark.slow
+def test_tuned_alpha_gives_a_difficult_crossing_the_ik_can_track():
+    """Difficult seed 2: at the paper's fixed alpha = 0.3 the IK's CoM RMS was 15.5 mm (limit 10 mm), the
+    motion pushed around by cones that left no standing wrench on tilted single supports. Tuned per phase,
+    every alpha is between the certified one and 1/sqrt(5), its sampled boundary is in the exact CWC, the
+    solution is dynamically consistent and the IK tracks it."""
+    from wb_ik import IkSettings, WholeBodyIk
+
+    from centroidal_lpg.cwc import sphere_directions
+    from centroidal_lpg.ocp import CentroidalOcp
+    from centroidal_lpg.robot import load_robot
+
+    config = DebrisConfig()
+    assert config.cwc_alpha == "tuned"
+    robot = load_robot("talos")
+    sequence = debris_scenario("difficult", 2, config.timing, config.friction, config.stones).sequence
+    intervals = intervals_for(sequence.duration, len(sequence.phases), config.intervals_per_second)
+    ocp = CentroidalOcp(robot, formulation_settings("CWC", config.tolerance, config.solver, config.cwc_alpha), intervals)
+    solution = ocp.solve(sequence)
+    assert solution.converged
+    alphas = []
+    for phase in sequence.phases:
+        cone = ocp._phase_cone(phase)
+        alphas.append(cone.alpha)
+        assert cone.guaranteed_alpha - 1e-12 <= cone.alpha <= cone.symmetric_alpha + 1e-12
+        points, normals, mus = ocp._phase_points(phase)
+        exact = ExactCwc.from_arrays(points, normals, mus, reference_point=ocp.reference_point(phase))
+        if cone.alpha > cone.guaranteed_alpha:
+            # a sample set the dichotomy did not see (seed 7)
+            assert np.mean([exact.contains(w) for w in cone.boundary(sphere_directions(16, cone.rank - 1, 7),
+                                                                          cone.alpha)]) >= 0.9
+    print(f"tuned alphas: {np.round(alphas, 3).tolist()}")
+    assert np.mean(np.array(alphas) > 0.3) > 0.5  # most phases allow more than the paper's 0.3
+    check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+    assert check.consistent
+    forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
+    report = WholeBodyIk(robot, IkSettings.from_yaml()).track(
+        sequence, dataclasses.replace(solution.trajectory, contact_forces=forces), dt=config.ik_dt).report
+    assert report.com_rms_m < 0.01 and report.limit_violations == 0, report.message
+
+
+@pytest.mark.slow
+def test_lwc_solution_is_consistent_with_one_facet_slot_inside_phases():
+    """LWC on a two-stone crossing: a node inside a phase carries its facets once (its second slot free), a
+    node on a switch the facets of both phases; the solution's wrenches have exact force distributions."""
+    from centroidal_lpg.ocp import CentroidalOcp, initial_state
+    from centroidal_lpg.robot import load_robot
+
+    sequence = debris_scenario("simple", 0, SHORT.timing, SHORT.friction, SHORT.stones).sequence
+    intervals = intervals_for(sequence.duration, len(sequence.phases), SHORT.intervals_per_second)
+    ocp = CentroidalOcp(load_robot("talos"), formulation_settings("LWC", SHORT.tolerance, SHORT.solver), intervals)
+    solution = ocp.solve(sequence)
+    assert solution.converged
+    check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+    assert check.consistent and check.missing_nodes == 0
+    _, _, _, _, ubg = ocp.parameters(sequence, solution.grid, initial_state(sequence, ocp.robot))
+    rows = ocp.settings.linear_cone_rows
+    phases = [sequence.phases[i] for i in solution.grid.phase_of_interval]
+    for k in range(1, ocp.intervals):
+        second_slot = ocp.path_rows[k][rows:2 * rows]
+        assert np.isinf(ubg[second_slot]).all() == (phases[k - 1] is phases[k]), k

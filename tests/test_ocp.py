@@ -7,7 +7,7 @@ import pytest
 
 from centroidal_lpg.cwc import build_quadratic_cwc, force_distribution
 from centroidal_lpg.dynamics import G0, GRAVITY
-from centroidal_lpg.exceptions import PlanError
+from centroidal_lpg.exceptions import ConfigError, PlanError
 from centroidal_lpg.mpc import RecedingHorizon
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, build_grid, initial_state
 from centroidal_lpg.robot import load_robot
@@ -305,9 +305,16 @@ def test_compiled_ocp_is_the_interpreted_one_and_is_cached(robot, sequence, wren
 
 def test_compiled_without_a_compiler_is_a_config_error(robot, tmp_path, monkeypatch):
     import centroidal_lpg.ocp.compiled as compiled_module
-    from centroidal_lpg.exceptions import ConfigError
 
     monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compiled_module.shutil, "which", lambda name: None)
     with pytest.raises(ConfigError, match="no C compiler"):
         CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 4)
+
+
+def test_cwc_alpha_is_a_number_in_0_1_or_tuned():
+    assert OcpSettings(cwc_alpha="tuned").cwc_alpha == "tuned"
+    assert OcpSettings(cwc_alpha=1).cwc_alpha == 1
+    for bad in (0.0, 1.5, "auto", None):
+        with pytest.raises(ConfigError, match="cwc_alpha"):
+            OcpSettings(cwc_alpha=bad)

@@ -162,7 +162,12 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         recorder = subprocess.Popen(command, env=env)
         wait_until(lambda: (tmp_path / "run_2").is_dir(), timeout_s=30)
         wait_until(lambda: latched.get_subscription_count() > 0, timeout_s=60)
-        time.sleep(4.0)  # historical delivery waits for a DDS heartbeat (Fast DDS: every 3 s)
+
+        def latched_on_disk() -> bool:
+            # historical delivery waits for a DDS heartbeat (Fast DDS: every 3 s; CI saw > 4 s)
+            return any(r[0] == "/restart_check" for path in (tmp_path / "run_2").glob("*.mcap")
+                       for r in stream_mcap(path))
+        wait_until(latched_on_disk, timeout_s=60)
         recorder.send_signal(signal.SIGINT)
         assert recorder.wait(timeout=20) == 0
         assert (tmp_path / "run_2" / "metadata.yaml").is_file()

@@ -49,6 +49,11 @@ class DebrisConfig:
             decays by ~1 % per iteration and half the CWC and most LWC solves hit the
             iteration cap at a feasible point (docs/experiments.md).
         tolerance: Solver tolerance (the OCP's default 1e-4).
+        cwc_alpha: Inner scaling of the CWC formulation (``OcpSettings.cwc_alpha``):
+            ``tuned`` per phase, as the paper suggests. At the paper's fixed 0.3
+            (N = 100 per set) 23 of 100 difficult CWC crossings failed the IK
+            (20 on CoM tracking): on tilted single supports the shrunken cone
+            left the CoM no standing wrench.
         timing: Phase durations of every crossing.
         intervals_per_second: OCP shooting intervals per second of motion.
         ik_dt: Control period of the whole-body IK [s].
@@ -59,6 +64,7 @@ class DebrisConfig:
     friction: float | None = 0.7
     solver: str = "ipopt"
     tolerance: float = 1e-4
+    cwc_alpha: float | str = "tuned"
     timing: DebrisTiming = DebrisTiming()
     intervals_per_second: float = 10.0
     ik_dt: float = 0.005
@@ -71,14 +77,14 @@ class DebrisConfig:
         return json.loads(json.dumps(asdict(self)))
 
 
-def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt"):
+def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned"):
     """OcpSettings of a formulation (FWC, CWC or LWC)."""
     from ..ocp import OcpSettings
 
     if name == "FWC":
         return OcpSettings(control="forces", tolerance=tolerance, solver=solver)
     if name == "CWC":
-        return OcpSettings(control="wrench", tolerance=tolerance, solver=solver)
+        return OcpSettings(control="wrench", tolerance=tolerance, solver=solver, cwc_alpha=cwc_alpha)
     return OcpSettings(control="wrench", wrench_cone="linear", linear_cone_rows=LINEAR_CONE_ROWS,
                        tolerance=tolerance, solver=solver)
 
@@ -113,7 +119,7 @@ class DebrisWorker:
 
         key = (formulation, intervals)
         if key not in self._ocps:
-            settings = formulation_settings(formulation, self.config.tolerance, self.config.solver)
+            settings = formulation_settings(formulation, self.config.tolerance, self.config.solver, self.config.cwc_alpha)
             self._ocps[key] = CentroidalOcp(self.robot, settings, intervals)
         return self._ocps[key]
 

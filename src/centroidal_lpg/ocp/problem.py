@@ -54,7 +54,7 @@ from ..trajectory import CentroidalTrajectory
 from .compiled import compiled_library
 from .grid import ShootingGrid, build_grid
 from .proxy_term import load_proxy, log_likelihood_expression
-from .settings import OcpSettings
+from .settings import TUNED_ALPHA, OcpSettings
 
 INF = np.inf
 
@@ -465,7 +465,9 @@ class CentroidalOcp:
         if s.solver == "ipopt":
             return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
                                         "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": barrier_init,
-                                        "sb": "yes"}}
+                                        # AMD ordering: the LWC's ~1e5 facet rows factor in half the time
+                                        # of the default's (debris, 19 iterations: 5.0 s vs 9.3 s), others alike
+                                        "mumps_pivot_order": 0, "sb": "yes"}}
         return {**common, "structure_detection": "manual", "N": self.intervals,
                 "nx": [self.stage_state_size] * (self.intervals + 1),
                 "nu": [self.control_size] * self.intervals + [self.force_size],
@@ -479,11 +481,15 @@ class CentroidalOcp:
         key = id(phase)
         cached = self._cone_cache.get(key)
         if cached is None or cached[0] is not phase:
-            from ..cwc import build_quadratic_cwc
+            from ..cwc import PAPER_ALPHA, ExactCwc, build_quadratic_cwc, tune_alpha
 
             points, normals, mus = self._phase_points(phase)
-            cone = build_quadratic_cwc(points, normals, mus, alpha=self.settings.cwc_alpha,
+            tuned = self.settings.cwc_alpha == TUNED_ALPHA
+            cone = build_quadratic_cwc(points, normals, mus, alpha=PAPER_ALPHA if tuned else self.settings.cwc_alpha,
                                        reference_point=self.reference_point(phase))
+            if tuned:
+                exact = ExactCwc.from_arrays(points, normals, mus, reference_point=self.reference_point(phase))
+                cone = replace(cone, alpha=tune_alpha(cone, exact).alpha)
             cached = (phase, cone)
             self._cone_cache[key] = cached
         return cached[1]
@@ -616,11 +622,18 @@ class CentroidalOcp:
     def _linear_wrench_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray,
                             rows: np.ndarray, P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
         """LWC (paper Table II): H w <= 0 for the double-description facets of
-        every phase the node borders; unused rows are free."""
+        every phase the node borders; unused rows are free (a node inside a
+        phase leaves its second slot free: the same facets twice would double
+        the interior point's work for nothing)."""
         rows_per_slot = self.settings.linear_cone_rows
+        bordered = [phase for i, phase in enumerate(neighbours) if all(phase is not p for p in neighbours[:i])]
         for slot_index in range(2):
-            phase = neighbours[min(slot_index, len(neighbours) - 1)]
-            cone = self._phase_linear_cone(phase)
+            slot_rows = rows[rows_per_slot * slot_index:rows_per_slot * (slot_index + 1)]
+            lbg[slot_rows] = -INF
+            if slot_index >= len(bordered):
+                ubg[slot_rows] = INF
+                continue
+            cone = self._phase_linear_cone(bordered[slot_index])
             facets = cone.inequalities @ _wrench_transfer(reference - cone.reference_point)
             if len(facets) > rows_per_slot:
                 raise PlanError("lwc_too_large", f"the linear CWC has {len(facets)} facets, more than the "
@@ -629,8 +642,6 @@ class CentroidalOcp:
             block[:len(facets)] = facets
             start = 6 * rows_per_slot * slot_index
             P_node[start:start + 6 * rows_per_slot, k] = block.reshape(-1, order="F")
-            slot_rows = rows[rows_per_slot * slot_index:rows_per_slot * (slot_index + 1)]
-            lbg[slot_rows] = -INF
             ubg[slot_rows[len(facets):]] = INF
 
     def _phase_linear_cone(self, phase: ContactPhase):

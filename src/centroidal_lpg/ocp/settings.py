@@ -13,6 +13,7 @@ from ..robot import CONFIG_DIR
 
 CONTROLS = ("forces", "wrench")
 SOLVERS = ("fatrop", "ipopt")
+TUNED_ALPHA = "tuned"
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,14 @@ class OcpSettings:
             took 22 iterations to the same optimum (proxy term -14.4105 vs
             -14.4107) and midpoint evaluated the Hessian 2.5x faster.
         proxy_mode: ``product`` (eq. 12, sum of log-densities) or ``min``.
-        cwc_alpha: Inner scaling of the quadratic CWC (paper used 0.3).
+        cwc_alpha: Inner scaling of the quadratic CWC: a number (paper used
+            0.3) or ``tuned``, the paper's on-line dichotomy per phase
+            (Sec. IV-C, ``cwc.tune_alpha``) between the certified alpha
+            (about 1/5) and 1/sqrt(5). On tilted single supports a fixed 0.3
+            can exclude every standing wrench, so the motion keeps
+            accelerating (debris: 20 of 100 difficult crossings failed the
+            IK's CoM tracking at 0.3; tuned per phase, alpha ranged 0.19-0.45 and their CoM RMS fell from
+            16-19 mm to 1-3 mm).
         cone_smoothing: epsilon of the smooth cones, in weight units: a force
             satisfies mu f_n >= sqrt(||f_t||^2 + eps^2), inside the cone.
         intervals_per_second: Shooting intervals per second of motion.
@@ -95,7 +103,7 @@ class OcpSettings:
     linear_cone_rows: int = 160
     proxy_mode: str = "product"
     proxy_nodes: str = "midpoint"
-    cwc_alpha: float = 0.3
+    cwc_alpha: float | str = 0.3
     cone_smoothing: float = 1e-2
     intervals_per_second: float = 10.0
     min_intervals_per_phase: int = 2
@@ -126,8 +134,9 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "wrench_cone", f"'{self.wrench_cone}' is not quadratic/linear")
         if self.proxy_mode not in ("product", "min"):
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
-        if not 0.0 < self.cwc_alpha <= 1.0:
-            raise ConfigError("OcpSettings", "cwc_alpha", "must be in (0, 1]")
+        if self.cwc_alpha != TUNED_ALPHA and not (isinstance(self.cwc_alpha, (int, float))
+                                                 and 0.0 < self.cwc_alpha <= 1.0):
+            raise ConfigError("OcpSettings", "cwc_alpha", f"{self.cwc_alpha!r} is neither in (0, 1] nor '{TUNED_ALPHA}'")
 
     @classmethod
     def from_yaml(cls, path: Path | str = CONFIG_DIR / "ocp.yaml", **overrides: Any) -> "OcpSettings":
