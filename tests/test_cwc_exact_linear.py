@@ -170,6 +170,31 @@ def test_least_norm_shortcut_is_the_socp_optimum():
     assert 0 < shortcut < 20  # both paths were exercised
 
 
+def test_batched_distribution_matches_one_at_a_time():
+    """``distribute`` on wrenches inside (both paths), outside (pulling) and
+    off the span (a two-point contact spans 5D) gives what ``distribution``
+    gives each."""
+    two_points = make_contact_set([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]], np.tile(UP, (2, 1)), 0.5, [0.1, 0.0, 0.8])
+    rng = np.random.default_rng(5)
+    for contacts in (talos_stance(2).contacts, two_points):
+        exact = ExactCwc(contacts)
+        inside = [wrench_map(contacts) @ inside_forces(contacts, rng).ravel() for _ in range(12)]
+        outside = [-w for w in inside[:3]]
+        if contacts is two_points:  # a torque about the line of the contacts
+            outside += [inside[3] + np.array([0.0, 0.0, 0.0, 0.5, 0.0, 0.0]) * np.linalg.norm(inside[3])]
+        wrenches = np.array(inside + outside + [np.zeros(6)])
+        batched = exact.distribute(wrenches)
+        assert batched.shape == (len(wrenches), contacts.size, 3)
+        for wrench, forces in zip(wrenches, batched):
+            single = exact.distribution(wrench)
+            if single is None:
+                assert np.isnan(forces).all()
+            else:
+                np.testing.assert_allclose(forces, single.forces_world, atol=1e-12 * max(np.linalg.norm(wrench), 1.0))
+        assert np.isfinite(batched[:12]).all() and np.isnan(batched[12:-1]).all()
+        assert (batched[-1] == 0.0).all()
+
+
 def clarabel_optimum(exact: ExactCwc, quadratic, matrix, target: np.ndarray) -> np.ndarray:
     import clarabel
 

@@ -178,6 +178,29 @@ class ExactCwc:
                 return None
         return ForceDistribution(forces.reshape(-1, 3), float(np.linalg.norm(self.wrench_map @ forces - wrench)))
 
+    def distribute(self, wrenches: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE) -> np.ndarray:
+        """``distribution`` of many wrenches: point forces [N], shape (n, N, 3), NaN where none exists.
+
+        The least-norm shortcut runs on all of them at once; only the wrenches
+        whose least-norm forces leave a cone get their own SOCP.
+
+        Args:
+            wrenches: Wrenches (n, 6) about the set's reference point.
+            tol: Accepted relative violation of the friction cones.
+        """
+        wrenches = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+        norms = np.linalg.norm(wrenches, axis=1)
+        projected = wrenches @ self.basis @ self.basis.T
+        forces = projected @ self._least_norm.T
+        off_span = np.linalg.norm(wrenches - projected, axis=1) > OFF_SPAN_TOLERANCE * norms
+        cone_values = (forces @ self.cone_rows.T).reshape(len(wrenches), -1, 3)
+        violation = (np.linalg.norm(cone_values[:, :, 1:], axis=2) - cone_values[:, :, 0]).max(axis=1)
+        result = forces.reshape(len(wrenches), -1, 3)
+        for k in np.nonzero(off_span | (violation > tol * norms))[0]:
+            distribution = self.distribution(wrenches[k], tol)
+            result[k] = np.nan if distribution is None else distribution.forces_world
+        return result
+
     def _cone_violation(self, forces: np.ndarray) -> float:
         """Largest ``||f_t,k|| - mu_k f_n,k`` over the contacts [N]."""
         cone_values = (self.cone_rows @ forces).reshape(-1, 3)

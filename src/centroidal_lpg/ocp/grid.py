@@ -87,7 +87,8 @@ def build_grid(sequence: ContactSequence, t0: float, horizon: float, intervals: 
     times = np.array(times)
     times[-1] = t_end
     mids = 0.5 * (times[:-1] + times[1:])
-    phase_of_interval = np.array([sequence.phase_index_at(t) for t in mids])
+    # ContactSequence.phase_index_at on every mid-interval time, in one search
+    phase_of_interval = np.minimum(np.searchsorted(ends, mids, side="right"), len(sequence.phases) - 1)
     duration = sequence.duration
     at_rest = np.nonzero(times >= duration - MIN_PIECE)[0]
     at_rest_from = int(at_rest[0]) if len(at_rest) else len(times)

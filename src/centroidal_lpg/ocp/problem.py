@@ -92,7 +92,9 @@ class OcpSolution:
         dual_g: Constraint multipliers (warm start).
         control_nodes: Node controls u_k (weight units), shape (N+1, nu).
         wrench_reference: Point the node wrenches' torques are about [m].
-        timings: Wall times of the solve's parts [s].
+        timings: Wall times of the solve's parts [s]: ``parameters_s`` (building
+            the parameters and the warm start), ``solver_s``, ``trajectory_s``
+            (the SI trajectory and its force distribution), ``total_s``.
         sequence: The contact sequence the trajectory follows: the one
             solved, or with optimised durations, that one with each phase's
             duration [s] replaced by the optimised one.
@@ -166,6 +168,8 @@ class CentroidalOcp:
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
         self._cone_cache: dict[object, tuple] = {}
         self._exact_cones: dict[bytes, object] = {}
+        self._node_parameter_cache: dict[tuple[int, bytes], tuple[object, np.ndarray]] = {}
+        self._node_contacts_cache: dict[tuple[int, ...], tuple[tuple[ContactPhase, ...], _NodeContacts | None]] = {}
         build_start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - build_start
@@ -661,12 +665,21 @@ class CentroidalOcp:
 
         The cone was built about its phase's reference point r_c; a wrench
         about r_n has torque tau_c = tau_n + (r_n - r_c) x f, a linear map T.
+        Cached: a window's reference is its first phase's, the same for many ticks.
         """
+        key = (id(cone), node_reference.tobytes())
+        cached = self._node_parameter_cache.get(key)
+        if cached is not None and cached[0] is cone:
+            return cached[1]
         B6, d6, Q6 = cone.padded()
         transfer = _wrench_transfer(node_reference - cone.reference_point)
         direction = cone.alpha * (transfer.T @ B6 @ d6)
         shape = Q6 @ B6.T @ transfer
-        return np.concatenate([direction, shape.reshape(-1, order="F")])
+        parameters = np.concatenate([direction, shape.reshape(-1, order="F")])
+        if len(self._node_parameter_cache) > 4096:
+            self._node_parameter_cache.clear()
+        self._node_parameter_cache[key] = (cone, parameters)
+        return parameters
 
     @staticmethod
     def _null_rows(cone) -> np.ndarray:
@@ -750,7 +763,9 @@ class CentroidalOcp:
         solved_sequence = sequence
         if self.durations:
             grid, solved_sequence = self.retime(sequence, grid, primal)
+        output_start = time.perf_counter()
         trajectory = self.trajectory(sequence, grid, primal)
+        timings["trajectory_s"] = time.perf_counter() - output_start
         nodes = np.hstack([primal[self.wrench_index], primal[self.force_index]])
         status = str(stats.get("return_status", "unknown"))
         converged = bool(stats.get("success", False)) and trajectory.is_finite()
@@ -834,40 +849,67 @@ class CentroidalOcp:
                             reference: np.ndarray) -> dict[str, np.ndarray]:
         """Point forces [N] reproducing each node's wrench in the exact cones
         (an SOCP); NaN where no distribution exists."""
-        from ..cwc import ExactCwc
-
         weight = self.robot.mass * G0
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
+        groups: dict[int, tuple[_NodeContacts, list[int]]] = {}
         for k in range(len(grid.times)):
-            points = self.node_contact_points(sequence, grid, k)
-            if not points:
-                continue
+            contacts = self._node_contacts(sequence, grid, k)
+            if contacts is not None:
+                groups.setdefault(id(contacts), (contacts, []))[1].append(k)
+        # the nodes that share a contact set are distributed together
+        for contacts, nodes in groups.values():
+            transfer = _wrench_transfer(reference - contacts.cone.contacts.reference_point)
+            node_forces = contacts.cone.distribute(wrench[nodes] @ transfer.T * weight)
+            cursor = 0
+            for name, count in contacts.point_counts:
+                forces[name][nodes] = node_forces[:, cursor:cursor + count]
+                cursor += count
+        return forces
+
+    def _node_contacts(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> _NodeContacts | None:
+        """The exact cone of the contacts that may push at node k (None: no contact), cached per
+        pair of neighbouring phases: the nodes of a phase, and of successive windows, share it."""
+        phases = tuple(sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals)
+        key = tuple(id(phase) for phase in phases)
+        cached = self._node_contacts_cache.get(key)
+        if cached is not None and all(a is b for a, b in zip(cached[0], phases)):
+            return cached[1]
+        from ..cwc import ExactCwc
+
+        points = self.node_contact_points(sequence, grid, k)
+        contacts = None
+        if points:
             patches = {name: self._patch(sequence, grid, k, name) for name in points}
             stacked = np.vstack(list(points.values()))
             normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
             mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
                                   for name, pts in points.items()])
-            # the nodes of a phase, and of successive windows, share their contact set: its cone
-            # (about the points' centroid, not the window's reference) is built once
-            key = stacked.tobytes() + normals.tobytes() + mus.tobytes()
-            if key not in self._exact_cones:
+            # about the points' centroid, not the window's reference: one cone for every window
+            cone_key = stacked.tobytes() + normals.tobytes() + mus.tobytes()
+            if cone_key not in self._exact_cones:
                 if len(self._exact_cones) > 1024:
                     self._exact_cones.clear()
-                self._exact_cones[key] = ExactCwc.from_arrays(stacked, normals, mus,
-                                                              reference_point=stacked.mean(axis=0))
-            cone = self._exact_cones[key]
-            transfer = _wrench_transfer(reference - cone.contacts.reference_point)
-            distribution = cone.distribution(transfer @ wrench[k] * weight)
-            cursor = 0
-            for name, pts in points.items():
-                forces[name][k] = np.nan if distribution is None else \
-                    distribution.forces_world[cursor:cursor + len(pts)]
-                cursor += len(pts)
-        return forces
+                self._exact_cones[cone_key] = ExactCwc.from_arrays(stacked, normals, mus,
+                                                                   reference_point=stacked.mean(axis=0))
+            contacts = _NodeContacts(self._exact_cones[cone_key],
+                                     tuple((name, len(pts)) for name, pts in points.items()))
+        if len(self._node_contacts_cache) > 1024:
+            self._node_contacts_cache.clear()
+        self._node_contacts_cache[key] = (phases, contacts)
+        return contacts
 
     def _patch(self, sequence: ContactSequence, grid: ShootingGrid, k: int, effector: str):
         phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
         return phase.contact(effector) or sequence.phases[grid.phase_of_interval[k - 1]].contact(effector)
+
+
+@dataclass(frozen=True)
+class _NodeContacts:
+    """The contacts that may push at a node: their exact cone and, in its point order,
+    each effector's number of points."""
+
+    cone: object  # cwc.ExactCwc
+    point_counts: tuple[tuple[str, int], ...]
 
 
 def _wrench_transfer(shift: np.ndarray) -> np.ndarray:
