@@ -56,7 +56,9 @@ class DebrisConfig:
             left the CoM no standing wrench.
         timing: Phase durations of every crossing.
         intervals_per_second: OCP shooting intervals per second of motion.
-        ik_dt: Control period of the whole-body IK [s].
+        ik_dt: Control period of the whole-body IK [s]: the pipeline's 100 Hz.
+            At 5 ms the same CoM RMS (8 crossings: within 0.16 mm) for twice
+            the time.
         with_ik: Run the IK on each successful centroidal solution.
         stones: Stepping stones per crossing (the paper's 12; fewer for tests).
     """
@@ -67,7 +69,7 @@ class DebrisConfig:
     cwc_alpha: float | str = "tuned"
     timing: DebrisTiming = DebrisTiming()
     intervals_per_second: float = 10.0
-    ik_dt: float = 0.005
+    ik_dt: float = 0.01
     with_ik: bool = True
     stones: int = 12
 
