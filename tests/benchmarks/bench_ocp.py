@@ -92,7 +92,7 @@ def scaling(robot, phase_counts: list[int]) -> list[dict]:
     for phases in tqdm(phase_counts, desc="Fig. 10 scaling"):
         sequence = walk(max((phases - 1) // 2, 1))
         ocp = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 3 * len(sequence.phases) + 2)
-        result = solve_timed(ocp, sequence, 1)
+        result = solve_timed(ocp, sequence, 3)
         rows.append({"phases": len(sequence.phases), "intervals": ocp.intervals, **result})
     return rows
 
