@@ -25,7 +25,7 @@ posture:                     # joints pulled to the robot's reference posture: r
   kp: 25.0
   kd: 10.0
 swing:                       # effectors in flight tracking their spline (PD + feed-forward)
-  weight: 1000.0
+  weight: 10000.0            # above the CoM's: at 1000 fast debris swings landed 5.8-10.6 mm off (0.5-0.8 at 1e4)
   kp: 900.0
   kd: 60.0
 contact:                     # effectors in contact: J a + dJ v = -kd J v + kp * error (Baumgarte),

@@ -64,8 +64,9 @@ def _config_text(config: dict | None) -> str:
     """The debris settings of a summary's records, in words."""
     if not config:
         return "(not recorded)"
+    alpha = config.get("cwc_alpha", 0.3)  # records before the setting existed used the paper's 0.3
     return (f"stones' friction {config['friction']}, {config['solver']} at tolerance {config['tolerance']:g}, "
-            f"IK at {1000 * config['ik_dt']:g} ms")
+            f"CWC alpha {alpha}, IK at {1000 * config['ik_dt']:g} ms")
 
 
 def write_readme(out: Path, table1_rows: list[dict] | None, debris: dict | None, notes: list[str]) -> Path:
