@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -55,6 +56,9 @@ from .compiled import compiled_library
 from .grid import ShootingGrid, build_grid
 from .proxy_term import load_proxy, log_likelihood_expression
 from .settings import TUNED_ALPHA, OcpSettings
+
+if TYPE_CHECKING:
+    from ..cwc import ExactCwc
 
 INF = np.inf
 
@@ -908,7 +912,7 @@ class _NodeContacts:
     """The contacts that may push at a node: their exact cone and, in its point order,
     each effector's number of points."""
 
-    cone: object  # cwc.ExactCwc
+    cone: ExactCwc
     point_counts: tuple[tuple[str, int], ...]
 
 

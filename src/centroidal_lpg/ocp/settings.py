@@ -48,8 +48,8 @@ class OcpSettings:
             (about 1/5) and 1/sqrt(5). On tilted single supports a fixed 0.3
             can exclude every standing wrench, so the motion keeps
             accelerating (debris: 20 of 100 difficult crossings failed the
-            IK's CoM tracking at 0.3; tuned per phase, alpha ranged 0.19-0.45 and their CoM RMS fell from
-            16-19 mm to 1-3 mm).
+            IK's CoM tracking at 0.3; tuned per phase, alpha ranged
+            0.19-0.45 and their CoM RMS fell from 16-19 mm to 1-3 mm).
         cone_smoothing: epsilon of the smooth cones, in weight units: a force
             satisfies mu f_n >= sqrt(||f_t||^2 + eps^2), inside the cone.
         intervals_per_second: Shooting intervals per second of motion.
