@@ -129,7 +129,9 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         for k in range(50):
             publisher.publish(lpg_msgs.SolverStatus(iterations=k, source=token))
             time.sleep(0.002)
-        time.sleep(1.0)  # > flush period: everything is on disk
+        # flushed every 0.05 s: all 50 reach the disk without the bag being closed
+        wait_until(lambda: sum(r[0] == "/lpg/status" for path in (tmp_path / "run").glob("*.mcap")
+                               for r in stream_mcap(path)) >= 50, timeout_s=60)
         recorder.send_signal(signal.SIGKILL)
         recorder.wait(timeout=10)
         first = tmp_path / "run"
