@@ -30,6 +30,11 @@ from centroidal_lpg.nodes.recorder_node import RecorderNode
 pytestmark = pytest.mark.ros
 
 
+def records_on_disk(bag: Path, topic: str) -> int:
+    """Complete messages of ``topic`` in a bag folder's MCAP files, also of a bag still being written."""
+    return sum(r[0] == topic for path in bag.glob("*.mcap") for r in stream_mcap(path))
+
+
 def wait_until(condition, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
@@ -130,8 +135,7 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
             publisher.publish(lpg_msgs.SolverStatus(iterations=k, source=token))
             time.sleep(0.002)
         # flushed every 0.05 s: all 50 reach the disk without the bag being closed
-        wait_until(lambda: sum(r[0] == "/lpg/status" for path in (tmp_path / "run").glob("*.mcap")
-                               for r in stream_mcap(path)) >= 50, timeout_s=60)
+        wait_until(lambda: records_on_disk(tmp_path / "run", "/lpg/status") >= 50, timeout_s=60)
         recorder.send_signal(signal.SIGKILL)
         recorder.wait(timeout=10)
         first = tmp_path / "run"
@@ -164,12 +168,8 @@ def test_killed_recorder_leaves_readable_chunks_and_a_restart_starts_a_new_bag(t
         recorder = subprocess.Popen(command, env=env)
         wait_until(lambda: (tmp_path / "run_2").is_dir(), timeout_s=30)
         wait_until(lambda: latched.get_subscription_count() > 0, timeout_s=60)
-
-        def latched_on_disk() -> bool:
-            # historical delivery waits for a DDS heartbeat (Fast DDS: every 3 s; CI saw > 4 s)
-            return any(r[0] == "/restart_check" for path in (tmp_path / "run_2").glob("*.mcap")
-                       for r in stream_mcap(path))
-        wait_until(latched_on_disk, timeout_s=60)
+        # historical delivery waits for a DDS heartbeat (Fast DDS: every 3 s; CI saw > 4 s)
+        wait_until(lambda: records_on_disk(tmp_path / "run_2", "/restart_check") >= 1, timeout_s=60)
         recorder.send_signal(signal.SIGINT)
         assert recorder.wait(timeout=20) == 0
         assert (tmp_path / "run_2" / "metadata.yaml").is_file()

@@ -634,7 +634,7 @@ class CentroidalOcp:
         phase leaves its second slot free: the same facets twice would double
         the interior point's work for nothing)."""
         rows_per_slot = self.settings.linear_cone_rows
-        bordered = [phase for i, phase in enumerate(neighbours) if all(phase is not p for p in neighbours[:i])]
+        bordered = neighbours[:1] if neighbours[-1] is neighbours[0] else neighbours
         for slot_index in range(2):
             slot_rows = rows[rows_per_slot * slot_index:rows_per_slot * (slot_index + 1)]
             lbg[slot_rows] = -INF
