@@ -85,6 +85,7 @@ class ExactCwc:
             rotation = rotation_contact_to_world(normal)
             self.cone_rows[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.vstack([mu * normal, rotation[:, 0], rotation[:, 1]])
         self.cones = [clarabel.ZeroConeT(6)] + [clarabel.SecondOrderConeT(3)] * n
+        self._margin_cones = self.cones + [clarabel.NonnegativeConeT(1)]
         self._distribution_solver: clarabel.DefaultSolver | None = None  # set up once, then only b changes
 
     # The distribution program's data, built on the first distribution (membership
@@ -97,6 +98,22 @@ class ExactCwc:
     def _distribution_matrices(self) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
         return (sparse.csc_matrix(np.eye(3 * self.contacts.size)),
                 sparse.csc_matrix(np.vstack([self.wrench_map, -self.cone_rows])))
+
+    @cached_property
+    def _margin_program(self) -> tuple[sparse.csc_matrix, np.ndarray, sparse.csc_matrix]:
+        """(P, q, A) of the margin program, x = (f, t) minimising the slack t
+        added to every cone. Built once; every test sets up a fresh solver
+        from them (Clarabel's ``update(b=...)`` rounds differently, and the
+        tuned alphas must not depend on the order of the tests)."""
+        size = 3 * self.contacts.size
+        slack_column = np.zeros((size, 1))
+        slack_column[0::3] = 1.0
+        matrix = np.block([[self.wrench_map, np.zeros((6, 1))],
+                           [-self.cone_rows, -slack_column],
+                           [np.zeros((1, size)), -np.ones((1, 1))]])
+        cost = np.zeros(size + 1)
+        cost[-1] = 1.0
+        return _csc(np.zeros((size + 1, size + 1))), cost, _csc(matrix)
 
     @classmethod
     def from_arrays(cls, points_world, normals_world, mu, reference_point=None) -> "ExactCwc":
@@ -125,18 +142,8 @@ class ExactCwc:
         if self.off_span(wrench) > OFF_SPAN_TOLERANCE:
             return -np.inf
         target = self.basis @ (self.basis.T @ wrench) / norm
-        size = 3 * self.contacts.size
-        # x = (f, t); minimise the slack t added to every cone.
-        slack_column = np.zeros((size, 1))
-        slack_column[0::3] = 1.0
-        matrix = np.block([[self.wrench_map, np.zeros((6, 1))],
-                           [-self.cone_rows, -slack_column],
-                           [np.zeros((1, size)), -np.ones((1, 1))]])
-        vector = np.concatenate([target, np.zeros(size), [-SLACK_FLOOR]])
-        cost = np.zeros(size + 1)
-        cost[-1] = 1.0
-        solution, solved = _solve(np.zeros((size + 1, size + 1)), cost, matrix, vector,
-                                  self.cones + [clarabel.NonnegativeConeT(1)])
+        vector = np.concatenate([target, np.zeros(3 * self.contacts.size), [-SLACK_FLOOR]])
+        solution, solved = _solve(*self._margin_program, vector, self._margin_cones)
         if not solved:
             return -np.inf
         return float(-solution.x[-1])
