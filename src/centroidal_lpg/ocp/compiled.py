@@ -17,6 +17,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -34,14 +35,16 @@ def cache_directory() -> Path:
     return Path(os.environ.get("LPG_CACHE_DIR", Path.home() / ".cache" / "centroidal_lpg"))
 
 
-def compiled_library(solver: ca.Function, name: str) -> Path:
+def compiled_library(solver: ca.Function, name: str, functions: Sequence[ca.Function] = ()) -> Path:
     """The shared library of ``solver``'s NLP functions, built if not cached.
 
     Args:
-        solver: An nlpsol built on an MX NLP (not expanded); its oracle's
-            functions (f, g, their derivatives, the Lagrangian's Hessian) are
-            generated.
+        solver: An nlpsol built on an MX NLP (not expanded); its oracle and
+            the oracle's functions (f, g, their derivatives, the Lagrangian's
+            Hessian) are generated.
         name: Base name of the generated files.
+        functions: Generated instead of the solver's function of the same
+            name (e.g. a structured ``nlp_hess_l``), or in addition to them.
 
     Returns:
         Path of the shared library, loadable by ``ca.nlpsol(name, plugin, path)``.
@@ -55,14 +58,15 @@ def compiled_library(solver: ca.Function, name: str) -> Path:
     directory = cache_directory()
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as scratch:
-        # generate_dependencies writes into the working directory
         source = Path(scratch) / f"{name}.c"
-        cwd = os.getcwd()
-        os.chdir(scratch)
-        try:
-            solver.generate_dependencies(source.name)
-        finally:
-            os.chdir(cwd)
+        replacements = {function.name(): function for function in functions}
+        generator = ca.CodeGenerator(source.name)
+        generator.add(solver.oracle())
+        for dependency in solver.get_function():
+            generator.add(replacements.pop(dependency, None) or solver.get_function(dependency))
+        for function in replacements.values():
+            generator.add(function)
+        generator.generate(f"{scratch}/")
         digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
         library = directory / f"{name}_{digest}.so"
         if library.is_file():

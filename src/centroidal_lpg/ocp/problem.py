@@ -54,6 +54,7 @@ from ..robot import RobotModel
 from ..trajectory import CentroidalTrajectory
 from .compiled import compiled_library
 from .grid import ShootingGrid, build_grid
+from .hessian import structured_hessian
 from .proxy_term import load_proxy, log_likelihood_expression
 from .settings import TUNED_ALPHA, OcpSettings
 
@@ -314,6 +315,12 @@ class CentroidalOcp:
         self.cost_names = ("com_acceleration", "angular_momentum_rate", "kinematic_proxy",
                            "force_regularization", "control_rate", "terminal_rest")
         self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
+        # the proxy integral's CoM samples and their weights [s]; they are affine in (X, U)
+        # without free durations, which the compiled Hessian exploits (.hessian)
+        samples = [(0.5, 1.0)] if s.proxy_nodes == "midpoint" else list(zip(nodes, weights))
+        self.proxy_samples = ca.Function("proxy_samples", [X, U, p_int],
+                                         [ca.horzcat(*[com_at(sigma * h) for sigma, _ in samples]),
+                                          ca.vertcat(*[weight * h for _, weight in samples])])
         p_node = ca.SX.sym("p_node", self.node_parameter_size)
         forces = ca.SX.sym("f", nf)
         path = self._path_expression(X[9:15], forces, p_node)
@@ -347,7 +354,7 @@ class CentroidalOcp:
                     equality.append(True)
             constraints.append(self.node_constraints(X_k, U_k[:nf], P_node[:, k]))
             equality += node_mask
-            total_terms[5] += self._rest_penalty(X_k, P_node[:, k])
+            total_terms[5] += self.rest_penalty(X_k, P_node[:, k])
             variables += [X_k, U_k]
             X_k = X_k1
         U_N = Sym.sym("U_N", nf)
@@ -357,7 +364,7 @@ class CentroidalOcp:
         if self.keep_total:
             constraints.append(X_k[nx + 7])
             equality.append(True)
-        total_terms[5] += self._rest_penalty(X_k, P_node[:, N])
+        total_terms[5] += self.rest_penalty(X_k, P_node[:, N])
         h_last = P_int[0, N - 1]
         if self.durations:  # s_N = s_{N-1}: no switch at the last node
             h_last = self.step_length(h_last, X_k[nx + 6], P_int[-2, N - 1])
@@ -373,8 +380,11 @@ class CentroidalOcp:
         nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
         self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
         if s.compiled:
-            nlp = str(compiled_library(self.solver, f"centroidal_ocp_{s.solver}"))
+            hessian = structured_hessian(self, w, p, nlp["f"], g, self.solver.get_function("nlp_hess_l"))
+            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}", [hessian, self.terms_function])
+            nlp = str(library)
             self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
+            self.terms_function = ca.external("terms", nlp)
         self._nlp = nlp
         self._warm_solver: ca.Function | None = None
 
@@ -387,7 +397,7 @@ class CentroidalOcp:
                                           self._solver_options(self.settings.barrier_init_warm))
         return self._warm_solver
 
-    def _rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
+    def rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
         """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
         on (dc, L/m, ddc) at the flagged nodes (equal bounds would leave an
         interior-point solver no interior)."""
