@@ -42,7 +42,8 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from functools import cached_property
+from typing import TYPE_CHECKING, Callable
 
 import casadi as ca
 import numpy as np
@@ -54,7 +55,7 @@ from ..robot import RobotModel
 from ..trajectory import CentroidalTrajectory
 from .compiled import compiled_library
 from .grid import ShootingGrid, build_grid
-from .hessian import structured_hessian
+from .derivatives import structured_hessian, structured_jacobian
 from .proxy_term import load_proxy, log_likelihood_expression
 from .settings import TUNED_ALPHA, OcpSettings
 
@@ -90,7 +91,7 @@ class OcpSolution:
         iterations: Solver iterations.
         solve_time_s: Wall time of the solve [s].
         cost: Total cost.
-        cost_terms: Each cost term by name (unweighted integrals x weight).
+        term_values: Evaluates each cost term by name (``cost_terms``).
         max_gap: Largest continuity gap |X_{k+1} - F(X_k, w_k)|.
         grid: The shooting grid.
         primal: Decision vector (warm start of the next solve).
@@ -111,7 +112,7 @@ class OcpSolution:
     iterations: int
     solve_time_s: float
     cost: float
-    cost_terms: dict[str, float]
+    term_values: Callable[[], dict[str, float]] = field(repr=False, compare=False)
     max_gap: float
     grid: ShootingGrid
     primal: np.ndarray
@@ -120,6 +121,12 @@ class OcpSolution:
     wrench_reference: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
     sequence: ContactSequence | None = None
+
+    @cached_property
+    def cost_terms(self) -> dict[str, float]:
+        """Each cost term by name (unweighted integrals x weight), evaluated
+        on first use: a receding-horizon tick does not need them (0.2 ms)."""
+        return self.term_values()
 
 
 def nominal_com_height(robot: RobotModel) -> float:
@@ -316,7 +323,7 @@ class CentroidalOcp:
                            "force_regularization", "control_rate", "terminal_rest")
         self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
         # the proxy integral's CoM samples and their weights [s]; they are affine in (X, U)
-        # without free durations, which the compiled Hessian exploits (.hessian)
+        # without free durations, which the compiled Hessian exploits (.derivatives)
         samples = [(0.5, 1.0)] if s.proxy_nodes == "midpoint" else list(zip(nodes, weights))
         self.proxy_samples = ca.Function("proxy_samples", [X, U, p_int],
                                          [ca.horzcat(*[com_at(sigma * h) for sigma, _ in samples]),
@@ -381,7 +388,8 @@ class CentroidalOcp:
         self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
         if s.compiled:
             hessian = structured_hessian(self, w, p, nlp["f"], g, self.solver.get_function("nlp_hess_l"))
-            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}", [hessian, self.terms_function])
+            jacobian = structured_jacobian(self, w, p, g, self.solver.get_function("nlp_jac_g"))
+            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}", [hessian, jacobian, self.terms_function])
             nlp = str(library)
             self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
             self.terms_function = ca.external("terms", nlp)
@@ -773,7 +781,10 @@ class CentroidalOcp:
         primal = np.asarray(result["x"]).ravel()
         g = np.asarray(result["g"]).ravel()
         max_gap = float(np.max(np.abs(g[self.gap_rows]))) if len(self.gap_rows) else 0.0
-        terms = np.asarray(self.terms_function(primal, p)).ravel()
+        terms_function, names = self.terms_function, self.cost_names
+
+        def term_values() -> dict[str, float]:
+            return dict(zip(names, np.asarray(terms_function(primal, p)).ravel().tolist()))
         solved_sequence = sequence
         if self.durations:
             grid, solved_sequence = self.retime(sequence, grid, primal)
@@ -785,7 +796,7 @@ class CentroidalOcp:
         converged = bool(stats.get("success", False)) and trajectory.is_finite()
         timings["total_s"] = time.perf_counter() - start
         return OcpSolution(trajectory, converged, status, int(stats.get("iter_count", -1)),
-                           timings["total_s"], float(result["f"]), dict(zip(self.cost_names, terms.tolist())),
+                           timings["total_s"], float(result["f"]), term_values,
                            max_gap, grid, primal, np.asarray(result["lam_g"]).ravel(), nodes, reference,
                            timings, solved_sequence)
 

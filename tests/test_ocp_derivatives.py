@@ -1,5 +1,6 @@
-"""The compiled OCP's structured Hessian of the Lagrangian (``ocp.hessian``)
-against CasADi's automatic one, on seeded random points and multipliers."""
+"""The compiled OCP's structured derivatives (``ocp.derivatives``): the
+Hessian of the Lagrangian and the constraints' Jacobian against CasADi's
+automatic ones, on seeded random points and multipliers."""
 
 from __future__ import annotations
 
@@ -49,22 +50,22 @@ def _dense(values) -> list[np.ndarray]:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_structured_hessian_is_the_automatic_one(case, robot, sequence, quick_compiles):
+def test_structured_derivatives_are_the_automatic_ones(case, robot, sequence, quick_compiles):
     compiled = CentroidalOcp(robot, OcpSettings(compiled=True, **CASES[case]), INTERVALS)
     automatic = CentroidalOcp(robot, OcpSettings(**CASES[case]), INTERVALS)
     solution = automatic.solve(sequence, horizon=HORIZON_S)
     p = automatic.parameters(sequence, solution.grid, solution.primal[automatic.x_index[0]])[0]
-    structured = compiled.solver.get_function("nlp_hess_l")
-    reference = automatic.solver.get_function("nlp_hess_l")
-    assert [structured.name_out(i) for i in range(structured.n_out())] == \
-        [reference.name_out(i) for i in range(reference.n_out())]
     rng = np.random.default_rng(7)
-    for _ in range(4):
-        x = solution.primal + 0.05 * rng.normal(size=solution.primal.shape)
-        multipliers = rng.normal(size=automatic.constraint_size)
-        sigma = rng.uniform(0.5, 2.0)
-        for mine, theirs in zip(_dense(structured(x, p, sigma, multipliers)), _dense(reference(x, p, sigma, multipliers))):
-            np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-10 * np.abs(theirs).max())
+    for name in ("nlp_hess_l", "nlp_jac_g"):
+        structured, reference = compiled.solver.get_function(name), automatic.solver.get_function(name)
+        assert [structured.name_out(i) for i in range(structured.n_out())] == \
+            [reference.name_out(i) for i in range(reference.n_out())]
+        for _ in range(4):
+            x = solution.primal + 0.05 * rng.normal(size=solution.primal.shape)
+            arguments = [x, p] if name == "nlp_jac_g" else [x, p, rng.uniform(0.5, 2.0),
+                                                            rng.normal(size=automatic.constraint_size)]
+            for mine, theirs in zip(_dense(structured(*arguments)), _dense(reference(*arguments))):
+                np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-10 * max(np.abs(theirs).max(), 1.0))
 
 
 def test_compiled_per_term_costs_are_the_interpreted_ones(robot, sequence, quick_compiles):

@@ -1,11 +1,17 @@
-"""The Hessian of the OCP's Lagrangian, assembled from per-stage blocks.
+"""The OCP's derivatives for the compiled NLP, assembled from per-stage blocks.
+
+CasADi differentiates the MX graph of N stage calls by sweeps of the whole
+graph, one per colour of the derivative's sparsity (about 40 for the
+Jacobian). The blocks below are SX functions of one stage, generated once and
+mapped over the nodes: in receding horizon (20 intervals) the Hessian is
+evaluated 8x faster.
+
+Hessian of the Lagrangian.
 
 Every stage couples only z_k = (X_k, U_k): the gap X_{k+1} - F(X_k, U_k) is
 linear in X_{k+1}, the cost and the node constraints depend on z_k alone, so
 the Hessian is block diagonal with one block per z_k (and a last one for
-(X_N, U_N)). Each block is an SX function of the stage, generated once and
-mapped over the nodes, instead of CasADi's forward-over-reverse sweeps of the
-whole MX graph.
+(X_N, U_N)).
 
 The proxy -log p(c) takes 80 % of a block's instructions when it is
 differentiated through the 21 stage variables (14 000 of 17 600 for the
@@ -14,6 +20,11 @@ proxy_samples``; the interval duration is a parameter), so its block is
 exactly ``sum_j w_j J_j^T H_c(c_j) J_j`` with the 3x3 Hessian H_c in the CoM
 alone. With free durations the samples are not affine (h depends on z_k): the
 proxy is then differentiated like the other terms.
+
+Jacobian of the constraints: per stage, the gap's rows are
+``[-dF/dz_k, I]`` on (z_k, X_{k+1}) and the node constraints' rows
+``dpath/d(X_k, f_k)``; x(0) = x0 (and the time gained, with
+``keep_total_duration``) add constant rows.
 """
 
 from __future__ import annotations
@@ -108,10 +119,7 @@ def structured_hessian(ocp: CentroidalOcp, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.M
     lam_g = ca.MX.sym("lam_g", g.numel())
     stages = ca.reshape(w[:N * stride], stride, N)
     states, controls = stages[:ocp.stage_state_size, :], stages[ocp.stage_state_size:, :]
-    size_int = ocp.interval_parameter_size
-    # p = (x_init, vec(P_int), vec(P_node))
-    P_int = ca.reshape(p[STATE_SIZE:STATE_SIZE + size_int * N], size_int, N)
-    P_node = ca.reshape(p[STATE_SIZE + size_int * N:], ocp.node_parameter_size, N + 1)
+    P_int, P_node = _parameter_blocks(ocp, p)
     gap_multipliers = ca.reshape(lam_g[ocp.gap_rows.tolist()], ocp.stage_state_size, N)
     path_multipliers = ca.reshape(lam_g[ocp.path_rows[:N].reshape(-1).tolist()], ocp.node_constraint_size, N)
     blocks = stage_block_function(ocp).map(N)(states, controls, P_int, P_node[:, :N], lam_f,
@@ -130,3 +138,56 @@ def structured_hessian(ocp: CentroidalOcp, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.M
     return ca.Function(template.name(), [w, p, lam_f, lam_g], outputs,
                        [template.name_in(i) for i in range(template.n_in())],
                        [template.name_out(i) for i in range(template.n_out())])
+
+
+def structured_jacobian(ocp: CentroidalOcp, w: ca.MX, p: ca.MX, g: ca.MX, template: ca.Function) -> ca.Function:
+    """The NLP's ``nlp_jac_g`` from stage blocks, with ``template``'s signature
+    (the constraints g and their Jacobian), rows in the order of g."""
+    N, nX, nf = ocp.intervals, ocp.stage_state_size, ocp.force_size
+    stride = nX + ocp.control_size
+    width = w.numel()
+    stages = ca.reshape(w[:N * stride], stride, N)
+    last = w[N * stride:]
+    P_int, P_node = _parameter_blocks(ocp, p)
+    X, U = ca.SX.sym("X", nX), ca.SX.sym("U", ocp.control_size)
+    p_int, p_node = ca.SX.sym("p_int", ocp.interval_parameter_size), ca.SX.sym("p_node", ocp.node_parameter_size)
+    forces = ca.SX.sym("f", nf)
+    dynamics = ca.Function("dynamics_jacobian", [X, U, p_int], [ca.jacobian(ocp.stage(X, U, p_int)[0], ca.vertcat(X, U))])
+    path = ca.Function("path_jacobian", [X, forces, p_node],
+                       [ca.jacobian(ocp.node_constraints(X, forces, p_node), ca.vertcat(X, forces))])
+    dynamics_blocks = dynamics.map(N)(stages[:nX, :], stages[nX:, :], P_int)
+    path_blocks = path.map(N + 1)(ca.horzcat(stages[:nX, :], last[:nX]), ca.horzcat(stages[nX:nX + nf, :], last[nX:]),
+                                  P_node)
+    node = nX + nf
+
+    def rows(block: ca.MX, column: int) -> ca.MX:
+        return ca.horzcat(ca.MX(block.shape[0], column), block, ca.MX(block.shape[0], width - column - block.shape[1]))
+
+    def unit_row(column: int) -> ca.MX:
+        return rows(ca.MX.ones(1, 1), column)
+
+    blocks = []
+    for k in range(N):
+        column = k * stride
+        gap = ca.horzcat(-dynamics_blocks[:, column:column + stride], ca.MX.eye(nX))
+        blocks.append(rows(gap, column))
+        if k == 0:
+            blocks.append(rows(ca.MX.eye(STATE_SIZE), 0))
+            if ocp.keep_total:
+                blocks.append(unit_row(STATE_SIZE + 7))
+        blocks.append(rows(path_blocks[:, k * node:(k + 1) * node], column))
+    blocks.append(rows(path_blocks[:, N * node:], N * stride))
+    if ocp.keep_total:
+        blocks.append(unit_row(N * stride + STATE_SIZE + 7))
+    jacobian = ca.vertcat(*blocks)
+    assert jacobian.shape == (g.numel(), width)  # every row of g, in its order
+    outputs = [g if template.name_out(i) == "g" else jacobian for i in range(template.n_out())]
+    return ca.Function(template.name(), [w, p], outputs, [template.name_in(i) for i in range(template.n_in())],
+                       [template.name_out(i) for i in range(template.n_out())])
+
+
+def _parameter_blocks(ocp: CentroidalOcp, p: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """(P_int, P_node) of the parameter vector p = (x_init, vec(P_int), vec(P_node))."""
+    N, size_int = ocp.intervals, ocp.interval_parameter_size
+    P_int = ca.reshape(p[STATE_SIZE:STATE_SIZE + size_int * N], size_int, N)
+    return P_int, ca.reshape(p[STATE_SIZE + size_int * N:], ocp.node_parameter_size, N + 1)
