@@ -385,13 +385,13 @@ class CentroidalOcp:
         self._equality = equality
         self._index_layout()
         nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
-        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
+        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.initial_barrier))
         if s.compiled:
             hessian = structured_hessian(self, w, p, nlp["f"], g, self.solver.get_function("nlp_hess_l"))
             jacobian = structured_jacobian(self, w, p, g, self.solver.get_function("nlp_jac_g"))
             library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}", [hessian, jacobian, self.terms_function])
             nlp = str(library)
-            self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.barrier_init))
+            self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.initial_barrier))
             self.terms_function = ca.external("terms", nlp)
         self._nlp = nlp
         self._warm_solver: ca.Function | None = None

@@ -74,9 +74,8 @@ class OcpSettings:
             (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
             3x faster per iteration, at the price of one gcc run (seconds to
             a minute) the first time a size is built on a machine.
-        barrier_init: Initial barrier parameter of the interior-point solver
-            (1e-3 halved the iterations of cold and warm-started solves
-            against 1e-1 on the flat walk).
+        barrier_init: Initial barrier parameter of the interior-point
+            solver; ``None`` for the measured default (``initial_barrier``).
         duration_bounds: ``None`` (the phase durations are parameters, the
             default) or ``(low, high)``: each phase's duration becomes a
             decision variable between ``low`` and ``high`` times its nominal
@@ -111,7 +110,7 @@ class OcpSettings:
     solver: str = "fatrop"
     max_iterations: int = 200
     tolerance: float = 1e-4
-    barrier_init: float = 1e-3
+    barrier_init: float | None = None
     barrier_init_warm: float = 1e-5
     compiled: bool = False
     duration_bounds: tuple[float, float] | None = None
@@ -137,6 +136,24 @@ class OcpSettings:
         if self.cwc_alpha != TUNED_ALPHA and not (isinstance(self.cwc_alpha, (int, float))
                                                  and 0.0 < self.cwc_alpha <= 1.0):
             raise ConfigError("OcpSettings", "cwc_alpha", f"{self.cwc_alpha!r} is neither in (0, 1] nor '{TUNED_ALPHA}'")
+        if self.barrier_init is not None and not (isinstance(self.barrier_init, (int, float))
+                                                  and 0.0 < self.barrier_init < float("inf")):
+            raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
+
+    @property
+    def initial_barrier(self) -> float:
+        """``barrier_init``, or by default 1e-3 (it halved the iterations of
+        cold and warm-started solves against 1e-1 on the flat walk), and 3e-3
+        for forces with fatrop. The iteration count of the point-force problem
+        is erratic in the barrier (Exp. 1 / flat walk / Exp. 2 / Exp. 3:
+        70 / 33 / 184 / 119 iterations at 1e-3, 81 / 31 / 40 / 64 at 2e-3,
+        25 / 40 / 29 / 61 at 3e-3, 42 / 18 / 103 / 48 at 5e-3, 29 / 23 / 42 /
+        cap at 1e-2); 3e-3 is the one value tried that converged in fewer
+        than 65 iterations on all four. ipopt keeps 1e-3 (the debris
+        benchmark's FWC runs were made with it)."""
+        if self.barrier_init is not None:
+            return self.barrier_init
+        return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
 
     @classmethod
     def from_yaml(cls, path: Path | str = CONFIG_DIR / "ocp.yaml", **overrides: Any) -> "OcpSettings":
