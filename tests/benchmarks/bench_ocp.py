@@ -189,7 +189,7 @@ def main() -> None:
     baseline = collocation_baseline(robot, sequence, intervals, ours)
     results["baseline"] = {"scenario": "flat_walk", "ours_s": ours.solve_time_s, **baseline,
                            "ratio": baseline["baseline_s"] / ours.solve_time_s}
-    tick = 0.1 if args.quick else 0.05
+    tick = 0.1 if args.quick else 0.01  # every 10 ms: the 100 Hz the target asks for
     results["horizon"] = horizon(robot, 2.0, tick)
     results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False)
     results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
