@@ -10,20 +10,8 @@ from centroidal_lpg.dynamics import G0, GRAVITY
 from centroidal_lpg.exceptions import ConfigError, PlanError
 from centroidal_lpg.mpc import RecedingHorizon
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, build_grid, initial_state
-from centroidal_lpg.robot import load_robot
-from centroidal_lpg.scenario import load_scenario
 
 INTERVALS = 40
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("talos")
-
-
-@pytest.fixture(scope="module")
-def sequence():
-    return load_scenario("flat_walk").sequence
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
-from centroidal_lpg.robot import load_robot
-from centroidal_lpg.scenario import load_scenario
 
 INTERVALS = 8
 HORIZON_S = 1.6
@@ -32,16 +30,6 @@ def quick_compiles(tmp_path, monkeypatch):
 
     monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(compiled_module, "COMPILER_FLAGS", ("-O0", "-fPIC", "-shared"))
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("talos")
-
-
-@pytest.fixture(scope="module")
-def sequence():
-    return load_scenario("flat_walk").sequence
 
 
 def _dense(values) -> list[np.ndarray]:

@@ -9,17 +9,11 @@ import pinocchio as pin
 import pytest
 
 from centroidal_lpg.contacts import ContactPatch, Step, expand_steps
-from centroidal_lpg.robot import load_robot
 from centroidal_lpg.trajectory import CentroidalState
 from wb_ik.sim import ControllerSettings, TrackingController, WholeBodyReference, build_mujoco_robot
 from wb_ik.sim.controller import standing_forces
 from wb_ik.reference import quasi_static_reference
 from wb_ik.sim.reference import PlanReference
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot("talos")
 
 
 def _patch(effector: str, x: float, y: float) -> ContactPatch:

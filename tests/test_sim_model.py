@@ -15,11 +15,6 @@ from wb_ik.sim.controller import standing_forces
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot("talos")
-
-
-@pytest.fixture(scope="module")
 def simulator(robot):
     return Simulator(robot)
 

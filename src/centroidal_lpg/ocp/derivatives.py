@@ -42,19 +42,21 @@ OTHER_TERMS = (0, 1, 3, 4, 5)
 """Indices of ``CentroidalOcp.cost_names`` other than the kinematic proxy (2)."""
 
 
+def _stage_symbols(ocp: CentroidalOcp, control_size: int) -> tuple[ca.SX, ...]:
+    """X, U, p_int, p_node, the cost multiplier sigma and the node constraints' multipliers."""
+    return (ca.SX.sym("X", ocp.stage_state_size), ca.SX.sym("U", control_size),
+            ca.SX.sym("p_int", ocp.interval_parameter_size), ca.SX.sym("p_node", ocp.node_parameter_size),
+            ca.SX.sym("sigma"), ca.SX.sym("mu_path", ocp.node_constraint_size))
+
+
 def stage_block_function(ocp: CentroidalOcp) -> ca.Function:
     """Hessian of a stage's Lagrangian in z_k = (X_k, U_k) (SX).
 
     Inputs: X, U, the interval and node parameters, the cost multiplier
     sigma, the gap multipliers and the node constraints' multipliers.
     """
-    X = ca.SX.sym("X", ocp.stage_state_size)
-    U = ca.SX.sym("U", ocp.control_size)
-    p_int = ca.SX.sym("p_int", ocp.interval_parameter_size)
-    p_node = ca.SX.sym("p_node", ocp.node_parameter_size)
-    sigma = ca.SX.sym("sigma")
+    X, U, p_int, p_node, sigma, mu_path = _stage_symbols(ocp, ocp.control_size)
     lam_gap = ca.SX.sym("lam_gap", ocp.stage_state_size)
-    mu_path = ca.SX.sym("mu_path", ocp.node_constraint_size)
     z = ca.vertcat(X, U)
     x_next, terms = ocp.stage(X, U, p_int)
     chain_rule = ocp.proxy is not None and not ocp.durations
@@ -84,12 +86,7 @@ def last_block_function(ocp: CentroidalOcp) -> ca.Function:
     """Hessian of the last node's Lagrangian in (X_N, U_N) (SX): its rest
     penalty, the regularisation of U_N over the last interval and its node
     constraints."""
-    X = ca.SX.sym("X", ocp.stage_state_size)
-    U = ca.SX.sym("U", ocp.force_size)
-    p_int = ca.SX.sym("p_int", ocp.interval_parameter_size)
-    p_node = ca.SX.sym("p_node", ocp.node_parameter_size)
-    sigma = ca.SX.sym("sigma")
-    mu_path = ca.SX.sym("mu_path", ocp.node_constraint_size)
+    X, U, p_int, p_node, sigma, mu_path = _stage_symbols(ocp, ocp.force_size)
     h_last = p_int[0]
     if ocp.durations:
         h_last = ocp.step_length(h_last, X[STATE_SIZE + 6], p_int[-2])
