@@ -88,10 +88,11 @@ def write_readme(out: Path, table1_rows: list[dict] | None, debris: dict | None,
                   f"(`n` in debris.json). Command: `{meta.get('command', '')}` (resumes from "
                   f"`{meta.get('records', 'debris_records.jsonl')}`)."]
         if meta.get("scenario_s_mean"):
-            total_h = 2 * meta["requested_per_set"] * meta["scenario_s_mean"] / meta.get("workers", 2) / 3600
+            total_s = 2 * meta["requested_per_set"] * meta["scenario_s_mean"] / meta.get("workers", 2)
+            duration = f"{total_s / 3600:.1f} h" if total_s >= 3600 else f"{total_s / 60:.0f} min"
             parts.append(f"One scenario (3 OCPs + IK) took {meta['scenario_s_mean']:.0f} s of wall time per worker "
                          f"on average on this loaded machine: the full run of {meta['requested_per_set']} per set "
-                         f"needs about {total_h:.0f} h with {meta.get('workers', 2)} worker(s).")
+                         f"needs about {duration} with {meta.get('workers', 2)} worker(s).")
         parts += ["", "Protocol (docs/experiments.md): OCP success = converged and dynamically consistent at "
                   "every node (forces exist, in their exact cones, reproducing the centroidal dynamics); IK "
                   "success = the whole-body IK tracks within config/ik.yaml's tolerances without QP failure "
