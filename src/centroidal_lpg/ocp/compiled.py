@@ -4,8 +4,9 @@ CasADi's SX virtual machine evaluating the exact Hessian of the Lagrangian
 took ~70 % of a solve. With ``OcpSettings.compiled`` the NLP is assembled
 as an MX graph that calls the (SX) stage and node functions, so the
 generated C holds each stage's derivatives once plus N calls (hundreds of kB
-instead of the tens of MB of the expanded graph), and gcc builds it in
-seconds to a minute. The library is keyed by the SHA-256 of its C source and
+to a few MB instead of the tens of MB of the expanded graph), and gcc builds
+it in seconds to two minutes. The Hessian and the constraints' Jacobian are
+the per-stage blocks of :mod:`.derivatives`, passed in ``functions``. The library is keyed by the SHA-256 of its C source and
 the compiler flags, so a problem of the same size, formulation and robot is
 compiled once per machine; writes are atomic, so parallel workers may race.
 """

@@ -54,8 +54,8 @@ from ..exceptions import PlanError
 from ..robot import RobotModel
 from ..trajectory import CentroidalTrajectory
 from .compiled import compiled_library
-from .grid import ShootingGrid, build_grid
 from .derivatives import structured_hessian, structured_jacobian
+from .grid import ShootingGrid, build_grid
 from .proxy_term import load_proxy, log_likelihood_expression
 from .settings import TUNED_ALPHA, OcpSettings
 
