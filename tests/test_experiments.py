@@ -9,6 +9,7 @@ import yaml
 from centroidal_lpg.experiments.debris import FOOT_Y, RANGES, STONE_COUNT, debris_dict, debris_scenario, sample_offsets
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, ik_failure_kinds, matching, summarize,
                                                    work_items)
+from centroidal_lpg.exceptions import PlanError
 from centroidal_lpg.experiments.scenarios import BUILDERS
 from centroidal_lpg.scenario import load_scenario, scenario_from_dict, scenario_path
 
@@ -127,6 +128,24 @@ def test_debris_is_seeded_and_reproducible():
     assert not np.allclose(positions(a)[-1], positions(c)[-1])
     assert not np.allclose(positions(a)[-1], positions(d)[-1])
     assert np.allclose(positions(debris_scenario("simple", 7, stones=3).sequence)[:5], positions(a)[:5])
+
+
+def test_a_debris_crossing_loads_by_name_with_the_benchmark_settings():
+    config = DebrisConfig()
+    by_name = load_scenario("debris_difficult_31", plan_id=4)
+    benchmark = debris_scenario("difficult", 31, config.timing, config.friction, config.stones)
+    assert by_name.name == "debris_difficult_31" and by_name.sequence.plan_id == 4
+    assert len(by_name.terrain) == len(benchmark.terrain) == STONE_COUNT + 1
+    stones = by_name.sequence.phases[-1].contacts  # the stones' friction is the benchmark's
+    assert all(contact.friction_coefficient == config.friction for contact in stones)
+    for mine, theirs in zip(by_name.sequence.phases, benchmark.sequence.phases, strict=True):
+        assert mine.duration == theirs.duration
+        for a, b in zip(mine.contacts, theirs.contacts, strict=True):
+            assert a.effector == b.effector and a.friction_coefficient == b.friction_coefficient
+            assert np.array_equal(a.position_world, b.position_world)
+    for bad in ("debris_medium_3", "debris_simple_", "debris_simple_3x"):
+        with pytest.raises(PlanError, match="debris_<simple|difficult>_<seed>"):
+            load_scenario(bad)
 
 
 def test_debris_dict_round_trips_through_yaml():

@@ -15,6 +15,7 @@ optionally overrides the robot's friction coefficient.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -128,10 +129,37 @@ def scenario_path(name: str) -> Path:
     return CONFIG_DIR / "scenarios" / f"{name}.yaml"
 
 
-def load_scenario(name: str, plan_id: int = 0) -> Scenario:
-    """Load ``config/scenarios/<name>.yaml`` (or a YAML path) and validate it."""
+DEBRIS_NAME = re.compile(r"debris_(simple|difficult)_(\d+)")
+"""Name of a debris crossing of the Table II benchmark: ``debris_<set>_<seed>``."""
+
+
+def scenario_data(name: str) -> dict[str, Any]:
+    """The scenario dict (parsed YAML) of ``config/scenarios/<name>.yaml`` or a YAML path.
+
+    ``debris_<set>_<seed>`` (e.g. ``debris_difficult_31``) is the crossing of
+    that seed in the debris benchmark, with its settings (``DebrisConfig``:
+    timing, friction, stones), so any row of Table II can be run through the
+    pipeline and recorded.
+
+    Raises:
+        PlanError: No such scenario (``bad_field``, field ``scenario``).
+    """
     path = scenario_path(name)
-    if not path.is_file():
-        known = sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.yaml"))
-        raise PlanError("bad_field", f"no scenario '{name}' (known: {', '.join(known)})")
-    return scenario_from_dict(yaml.safe_load(path.read_text()), path.stem, plan_id)
+    if path.is_file():
+        return yaml.safe_load(path.read_text())
+    debris = DEBRIS_NAME.fullmatch(str(name))
+    if debris:
+        from .experiments.debris import debris_crossing_dict
+        from .experiments.debris_run import DebrisConfig
+
+        config = DebrisConfig()
+        return debris_crossing_dict(debris.group(1), int(debris.group(2)), config.timing, config.friction,
+                                    config.stones)
+    known = sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.yaml"))
+    raise PlanError("bad_field", f"no scenario '{name}' (known: {', '.join(known)}, "
+                    "or debris_<simple|difficult>_<seed>)", field="scenario")
+
+
+def load_scenario(name: str, plan_id: int = 0) -> Scenario:
+    """Load a scenario (see :func:`scenario_data`) and validate it."""
+    return scenario_from_dict(scenario_data(name), scenario_path(name).stem, plan_id)

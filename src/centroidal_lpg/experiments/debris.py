@@ -100,14 +100,20 @@ def debris_dict(offsets: np.ndarray, name: str = "debris", timing: DebrisTiming 
 
 
 def debris_scenario(set_name: str, seed: int, timing: DebrisTiming = DebrisTiming(),
-                    friction: float | None = None, stones: int = STONE_COUNT) -> Scenario:
+                    friction: float | None = None, stones: int = STONE_COUNT, plan_id: int = 0) -> Scenario:
     """The validated debris scenario number ``seed`` of a set.
 
     The offsets come from ``numpy.random.default_rng([seed, set index])``, so
     a scenario depends only on its set and seed (and the first stones of a
     shorter crossing are those of the full one).
     """
+    data = debris_crossing_dict(set_name, seed, timing, friction, stones)
+    return scenario_from_dict(data, data["name"], plan_id)
+
+
+def debris_crossing_dict(set_name: str, seed: int, timing: DebrisTiming = DebrisTiming(),
+                         friction: float | None = None, stones: int = STONE_COUNT) -> dict[str, Any]:
+    """The scenario dict of ``debris_scenario`` (named ``debris_<set>_<seed>``)."""
     rng = np.random.default_rng([seed, list(RANGES).index(set_name)])
     offsets = sample_offsets(rng, set_name)[:stones]
-    data = debris_dict(offsets, f"debris_{set_name}_{seed}", timing, friction)
-    return scenario_from_dict(data, data["name"])
+    return debris_dict(offsets, f"debris_{set_name}_{seed}", timing, friction)

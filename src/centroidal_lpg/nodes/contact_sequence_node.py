@@ -17,16 +17,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-import yaml
 from lpg_msgs.msg import ContactPlan, SolverStatus
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 
 from ..contacts import ContactSequence, validate_sequence
 from ..exceptions import ConfigError, PlanError
 from ..robot import load_robot_config
-from ..scenario import scenario_path, sequence_from_dict
+from ..scenario import scenario_data, sequence_from_dict
 from .common import (CountingNode, QOS_LATCHED, QOS_PLAN, QOS_STREAM, TOPIC_PLAN, TOPIC_SEQUENCE, TOPIC_STATUS,
                      now_s, plan_error_status, status_msg)
 from .conversions import plan_from_msg, sequence_to_msg, time_from_msg
@@ -66,10 +64,7 @@ class ContactSequenceNode(CountingNode):
     def submit_scenario(self, name: str) -> ContactSequence | None:
         """Load a scenario (name or YAML path) and submit it like a received plan."""
         try:
-            path = scenario_path(name)
-            if not Path(path).is_file():
-                raise PlanError("bad_field", f"no scenario file {path}", field="scenario")
-            data = yaml.safe_load(Path(path).read_text())
+            data = scenario_data(name)
             robot = self._robot(str(data.get("robot", self.robot_name)))
             sequence = sequence_from_dict(data, 0)
             return self._accept(sequence, robot, requested_id=0, not_before_s=0.0)
