@@ -32,6 +32,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import casadi as ca
+import numpy as np
 
 from ..dynamics import STATE_SIZE
 
@@ -155,29 +156,31 @@ def structured_jacobian(ocp: CentroidalOcp, w: ca.MX, p: ca.MX, g: ca.MX, templa
     dynamics_blocks = dynamics.map(N)(stages[:nX, :], stages[nX:, :], P_int)
     path_blocks = path.map(N + 1)(ca.horzcat(stages[:nX, :], last[:nX]), ca.horzcat(stages[nX:nX + nf, :], last[nX:]),
                                   P_node)
-    node = nX + nf
+    # One sparse matrix from (row, column, value) triplets: padding every row block to the
+    # full width instead made the generated C grow with N^2 (5 MB at N = 160).
+    rows, columns = [], []
 
-    def rows(block: ca.MX, column: int) -> ca.MX:
-        return ca.horzcat(ca.MX(block.shape[0], column), block, ca.MX(block.shape[0], width - column - block.shape[1]))
+    def place(sparsity: ca.Sparsity, row_blocks: np.ndarray, first_column: int) -> None:
+        """Triplets of one block per row of ``row_blocks`` (its rows of g), one stage apart."""
+        block_rows, block_columns = (np.array(v, dtype=int) for v in sparsity.get_triplet())
+        for k, block in enumerate(row_blocks):
+            rows.append(block[block_rows])
+            columns.append(first_column + k * stride + block_columns)
 
-    def unit_row(column: int) -> ca.MX:
-        return rows(ca.MX.ones(1, 1), column)
-
-    blocks = []
-    for k in range(N):
-        column = k * stride
-        gap = ca.horzcat(-dynamics_blocks[:, column:column + stride], ca.MX.eye(nX))
-        blocks.append(rows(gap, column))
-        if k == 0:
-            blocks.append(rows(ca.MX.eye(STATE_SIZE), 0))
-            if ocp.keep_total:
-                blocks.append(unit_row(STATE_SIZE + 7))
-        blocks.append(rows(path_blocks[:, k * node:(k + 1) * node], column))
-    blocks.append(rows(path_blocks[:, N * node:], N * stride))
-    if ocp.keep_total:
-        blocks.append(unit_row(N * stride + STATE_SIZE + 7))
-    jacobian = ca.vertcat(*blocks)
-    assert jacobian.shape == (g.numel(), width)  # every row of g, in its order
+    gap_rows = ocp.gap_rows.reshape(N, nX)
+    place(dynamics.sparsity_out(0), gap_rows, 0)  # -dF/dz_k on z_k
+    place(ca.Sparsity.diag(nX), gap_rows, stride)  # I on X_{k+1}
+    place(path.sparsity_out(0), ocp.path_rows, 0)  # on (X_k, f_k), the last one on (X_N, U_N)
+    constant_rows = [nX + np.arange(STATE_SIZE)]  # x(0) = x0 follows gap_0
+    constant_columns = [np.arange(STATE_SIZE)]
+    if ocp.keep_total:  # tau_0 = 0 after x(0), tau_N = 0 last
+        constant_rows += [np.array([nX + STATE_SIZE]), np.array([g.numel() - 1])]
+        constant_columns += [np.array([STATE_SIZE + 7]), np.array([N * stride + STATE_SIZE + 7])]
+    rows, columns = np.concatenate(rows + constant_rows), np.concatenate(columns + constant_columns)
+    values = ca.vertcat(-dynamics_blocks.nz[:], ca.MX.ones(N * nX), path_blocks.nz[:],
+                        ca.MX.ones(len(np.concatenate(constant_rows))))
+    sparsity, mapping = ca.Sparsity.triplet(g.numel(), width, rows.tolist(), columns.tolist(), False)
+    jacobian = ca.MX(sparsity, values[mapping])
     outputs = [g if template.name_out(i) == "g" else jacobian for i in range(template.n_out())]
     return ca.Function(template.name(), [w, p], outputs, [template.name_in(i) for i in range(template.n_in())],
                        [template.name_out(i) for i in range(template.n_out())])
