@@ -281,13 +281,13 @@ def test_receding_horizon_reports_failure_without_a_plan(robot, sequence):
 def test_compiled_ocp_is_the_interpreted_one_and_is_cached(robot, sequence, wrench_solution, tmp_path, monkeypatch):
     monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
     compiled = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
-    libraries = sorted(tmp_path.glob("*.so"))
+    libraries = sorted(tmp_path.glob("centroidal_ocp_*.so"))
     assert len(libraries) == 1
     solution = compiled.solve(sequence)
     assert solution.converged and solution.iterations == wrench_solution.iterations
     np.testing.assert_allclose(solution.primal, wrench_solution.primal, atol=1e-8)
     rebuilt = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
-    assert sorted(tmp_path.glob("*.so")) == libraries  # same source, same library: no second compile
+    assert sorted(tmp_path.glob("centroidal_ocp_*.so")) == libraries  # same source, same library: no second compile
     assert rebuilt.build_time_s < compiled.build_time_s
 
 

@@ -1,6 +1,8 @@
-"""The compiled OCP's structured derivatives (``ocp.derivatives``): the
-Hessian of the Lagrangian and the constraints' Jacobian against CasADi's
-automatic ones, on seeded random points and multipliers."""
+"""The compiled OCP: its structured derivatives (``ocp.derivatives``), the
+Hessian of the Lagrangian and the constraints' Jacobian, against CasADi's
+automatic ones on seeded random points and multipliers; its per-term costs;
+its force distribution (compiled dual Newton) against the SOCPs; and the
+ctypes call of generated functions against CasADi's."""
 
 from __future__ import annotations
 
@@ -8,7 +10,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from centroidal_lpg.dynamics import G0
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
+from centroidal_lpg.ocp.compiled import NativeFunction
+from centroidal_lpg.ocp.problem import _wrench_transfer
 
 INTERVALS = 8
 HORIZON_S = 1.6
@@ -63,3 +68,47 @@ def test_compiled_per_term_costs_are_the_interpreted_ones(robot, sequence, quick
     assert mine.iterations == theirs.iterations
     for name, value in theirs.cost_terms.items():
         assert mine.cost_terms[name] == pytest.approx(value, rel=1e-9, abs=1e-12)
+
+
+def test_compiled_distribution_is_the_socp_one(robot, sequence, quick_compiles):
+    """The compiled wrench OCP distributes its node wrenches by dual Newton:
+    the forces are the SOCPs' (to Clarabel's accuracy), in the cones, and
+    reproduce each wrench."""
+    compiled = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 2 * INTERVALS)
+    solution = compiled.solve(sequence, horizon=2 * HORIZON_S)
+    assert compiled.distribution_newton is not None
+    wrench = solution.primal[compiled.wrench_index]
+    compiled.__dict__["distribution_newton"] = None  # the SOCP path, on the same wrenches
+    reference = compiled.distribute_wrenches(sequence, solution.grid, wrench, solution.wrench_reference)
+    weight = robot.mass * G0
+    solved_by_newton = 0
+    for name, forces in solution.trajectory.contact_forces.items():
+        assert np.isfinite(forces).all()
+        np.testing.assert_allclose(forces, reference[name], atol=1e-5 * weight)
+    for k in range(len(solution.grid.times)):
+        contacts = compiled._node_contacts(sequence, solution.grid, k)
+        if contacts is None:
+            continue
+        stacked = np.vstack([solution.trajectory.contact_forces[name][k] for name, _ in contacts.point_counts])
+        assert contacts.cone._cone_violation(stacked.ravel()) <= 1e-12 * weight
+        transfer = _wrench_transfer(solution.wrench_reference - contacts.cone.contacts.reference_point)
+        target = transfer @ wrench[k] * weight
+        np.testing.assert_allclose(contacts.cone.wrench_map @ stacked.ravel(), target, atol=1e-9 * weight)
+        solved_by_newton += contacts.cone._cone_violation(contacts.cone._least_norm @ target) > 1e-7 * weight
+    assert solved_by_newton >= 3  # nodes whose least-norm forces leave a cone
+
+
+def test_native_call_is_casadis(quick_compiles):
+    """Column-major matrices of uneven shapes, a scalar and a vector in, the
+    same values out as CasADi's own call."""
+    matrix, vector, scalar = ca.SX.sym("matrix", 2, 3), ca.SX.sym("vector", 3), ca.SX.sym("scalar")
+    function = ca.Function("native_check", [matrix, vector, scalar],
+                           [matrix @ vector * scalar, ca.sin(matrix).T, ca.sumsqr(vector) + scalar])
+    native = NativeFunction(function)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        arguments = [rng.normal(size=(2, 3)), rng.normal(size=3), float(rng.normal())]
+        for mine, theirs in zip(native(*arguments), function(*arguments)):
+            np.testing.assert_allclose(mine, np.asarray(theirs), rtol=1e-15, atol=1e-15)
+    with pytest.raises(ValueError, match="dense"):
+        NativeFunction(ca.Function("sparse_out", [vector], [ca.SX(ca.Sparsity.diag(3))]))

@@ -110,8 +110,10 @@ class RecedingHorizon:
         self.horizon_s = float(horizon_s)
         count = intervals or max(4, int(round(settings.intervals_per_second * horizon_s)))
         self.ocp = CentroidalOcp(robot, settings, count)
-        # every tick after the first warm-starts: build that solver now, not in the second tick
+        # every tick after the first warm-starts: build that solver (and the
+        # compiled force distribution) now, not in the first ticks
         self.ocp.warm_solver  # noqa: B018
+        self.ocp.distribution_newton  # noqa: B018
         self.sequence: ContactSequence | None = None
         self._solution: OcpSolution | None = None
         self._plan: CentroidalTrajectory | None = None

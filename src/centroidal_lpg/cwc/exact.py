@@ -18,6 +18,7 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
+from .dual_newton import RESIDUAL_TOLERANCE, PaddedNewton
 from .rays import SPAN_TOLERANCE, ContactSet, make_contact_set, rotation_contact_to_world, wrench_map
 
 MEMBERSHIP_TOLERANCE = 1e-7
@@ -93,6 +94,17 @@ class ExactCwc:
     @cached_property
     def _least_norm(self) -> np.ndarray:
         return np.linalg.pinv(self.wrench_map)
+
+    @cached_property
+    def _reduced_wrench_map(self) -> np.ndarray:
+        """G in the coordinates of its range's basis, padded with zero rows to 6:
+        off the range a Newton step is then exactly zero."""
+        return self._to_reduced(self.wrench_map.T).T
+
+    def _to_reduced(self, wrenches: np.ndarray) -> np.ndarray:
+        reduced = np.zeros((len(wrenches), 6))
+        reduced[:, :self.basis.shape[1]] = wrenches @ self.basis
+        return reduced
 
     @cached_property
     def _distribution_matrices(self) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
@@ -185,15 +197,19 @@ class ExactCwc:
                 return None
         return ForceDistribution(forces.reshape(-1, 3), float(np.linalg.norm(self.wrench_map @ forces - wrench)))
 
-    def distribute(self, wrenches: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE) -> np.ndarray:
+    def distribute(self, wrenches: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE,
+                   newton: PaddedNewton | None = None) -> np.ndarray:
         """``distribution`` of many wrenches: point forces [N], shape (n, N, 3), NaN where none exists.
 
         The least-norm shortcut runs on all of them at once; only the wrenches
-        whose least-norm forces leave a cone get their own SOCP.
+        whose least-norm forces leave a cone are solved on: by ``newton``
+        when given, and by their own SOCP where it does not converge.
 
         Args:
             wrenches: Wrenches (n, 6) about the set's reference point.
             tol: Accepted relative violation of the friction cones.
+            newton: The dual Newton solve, for at least this set's number of
+                points; it runs on G and w in the coordinates of G's range.
         """
         wrenches = np.asarray(wrenches, dtype=float).reshape(-1, 6)
         norms = np.linalg.norm(wrenches, axis=1)
@@ -203,7 +219,15 @@ class ExactCwc:
         cone_values = (forces @ self.cone_rows.T).reshape(len(wrenches), -1, 3)
         violation = (np.linalg.norm(cone_values[:, :, 1:], axis=2) - cone_values[:, :, 0]).max(axis=1)
         result = forces.reshape(len(wrenches), -1, 3)
-        for k in np.nonzero(off_span | (violation > tol * norms))[0]:
+        pending = np.nonzero(off_span | (violation > tol * norms))[0]
+        solvable = pending[~off_span[pending]]
+        if newton is not None and len(solvable):
+            newton_forces, residual = newton(self._reduced_wrench_map, self.contacts.normals_world, self.contacts.mu,
+                                             self._to_reduced(projected[solvable] / norms[solvable, None]))
+            converged = residual <= RESIDUAL_TOLERANCE
+            result[solvable[converged]] = newton_forces[converged] * norms[solvable[converged], None, None]
+            pending = np.setdiff1d(pending, solvable[converged])
+        for k in pending:
             distribution = self.distribution(wrenches[k], tol)
             result[k] = np.nan if distribution is None else distribution.forces_world
         return result

@@ -13,6 +13,7 @@ compiled once per machine; writes are atomic, so parallel workers may race.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -22,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from ..exceptions import ConfigError
 
@@ -53,6 +55,69 @@ def compiled_library(solver: ca.Function, name: str, functions: Sequence[ca.Func
     Raises:
         ConfigError: No C compiler, or it failed.
     """
+    replacements = {function.name(): function for function in functions}
+    generated = [solver.oracle()]
+    generated += [replacements.pop(dependency, None) or solver.get_function(dependency)
+                  for dependency in solver.get_function()]
+    return _shared_library(name, generated + list(replacements.values()))
+
+
+class NativeFunction:
+    """A CasADi function generated as C and called through ctypes.
+
+    For small functions called often from Python: CasADi's own call costs
+    ~0.1-0.2 ms in argument conversion, this one a few microseconds. Inputs
+    and outputs must be dense.
+
+    Args:
+        function: The function; its C is built once per machine (cached
+            like the NLPs).
+
+    Raises:
+        ConfigError: No C compiler, or it failed.
+    """
+
+    def __init__(self, function: ca.Function) -> None:
+        if not all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) or \
+                not all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
+            raise ValueError(f"{function.name()}: NativeFunction needs dense inputs and outputs")
+        name = function.name()
+        self._library = ctypes.CDLL(str(_shared_library(name, [function])))
+        if self._library[f"{name}_casadi_int_size"]() != ctypes.sizeof(ctypes.c_longlong):
+            raise ConfigError("OcpSettings", "compiled", f"{name}: casadi_int is not a long long")
+        self._entry = self._library[name]
+        self._entry.restype = ctypes.c_int
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        self._library[f"{name}_work"](*(ctypes.byref(size) for size in sizes))
+        arg_size, res_size, iw_size, w_size = (size.value for size in sizes)
+        self.input_shapes = [function.size_in(i) for i in range(function.n_in())]
+        self.output_shapes = [function.size_out(i) for i in range(function.n_out())]
+        self._args = (ctypes.c_void_p * arg_size)()
+        self._results = (ctypes.c_void_p * res_size)()
+        self._integer_work = np.zeros(max(iw_size, 1), dtype=np.int64)
+        self._real_work = np.zeros(max(w_size, 1))
+        self._work_pointers = (self._integer_work.ctypes.data_as(ctypes.c_void_p),
+                               self._real_work.ctypes.data_as(ctypes.c_void_p))
+
+    def __call__(self, *inputs: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Evaluate; inputs of the function's shapes (or as many values), outputs as (rows, columns) arrays."""
+        if len(inputs) != len(self.input_shapes):
+            raise ValueError(f"expected {len(self.input_shapes)} inputs, got {len(inputs)}")
+        keep = []
+        for index, (value, shape) in enumerate(zip(inputs, self.input_shapes)):
+            column_major = np.asfortranarray(np.asarray(value, dtype=float).reshape(shape, order="F"))
+            keep.append(column_major)
+            self._args[index] = column_major.ctypes.data
+        outputs = [np.zeros(shape, order="F") for shape in self.output_shapes]
+        for index, output in enumerate(outputs):
+            self._results[index] = output.ctypes.data
+        status = self._entry(self._args, self._results, *self._work_pointers, 0)
+        if status != 0:
+            raise RuntimeError(f"compiled function returned {status}")
+        return tuple(outputs)
+
+
+def _shared_library(name: str, functions: Sequence[ca.Function]) -> Path:
     compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
     if compiler is None:
         raise ConfigError("OcpSettings", "compiled", "no C compiler (gcc or $CC) on PATH")
@@ -60,12 +125,8 @@ def compiled_library(solver: ca.Function, name: str, functions: Sequence[ca.Func
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as scratch:
         source = Path(scratch) / f"{name}.c"
-        replacements = {function.name(): function for function in functions}
         generator = ca.CodeGenerator(source.name)
-        generator.add(solver.oracle())
-        for dependency in solver.get_function():
-            generator.add(replacements.pop(dependency, None) or solver.get_function(dependency))
-        for function in replacements.values():
+        for function in functions:
             generator.add(function)
         generator.generate(f"{scratch}/")
         digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]

@@ -53,7 +53,7 @@ from ..dynamics import G0, STATE_SIZE
 from ..exceptions import PlanError
 from ..robot import RobotModel
 from ..trajectory import CentroidalTrajectory
-from .compiled import compiled_library
+from .compiled import NativeFunction, compiled_library
 from .derivatives import structured_hessian, structured_jacobian
 from .grid import ShootingGrid, build_grid
 from .proxy_term import load_proxy, log_likelihood_expression
@@ -61,6 +61,7 @@ from .settings import TUNED_ALPHA, OcpSettings
 
 if TYPE_CHECKING:
     from ..cwc import ExactCwc
+    from ..cwc.dual_newton import PaddedNewton
 
 INF = np.inf
 
@@ -181,6 +182,8 @@ class CentroidalOcp:
         self._cone_cache: dict[object, tuple] = {}
         self._exact_cones: dict[bytes, object] = {}
         self._node_parameter_cache: dict[tuple[int, bytes], tuple[object, np.ndarray]] = {}
+        self._interval_columns: dict[tuple[int, bytes], tuple[ContactPhase, np.ndarray]] = {}
+        self._node_columns: dict[tuple[tuple[int, ...], bytes], tuple[tuple[ContactPhase, ...], tuple]] = {}
         self._node_contacts_cache: dict[tuple[int, ...], tuple[tuple[ContactPhase, ...], _NodeContacts | None]] = {}
         build_start = time.perf_counter()
         self._build()
@@ -211,7 +214,7 @@ class CentroidalOcp:
             return 2 * 6 * self.settings.linear_cone_rows + 1
         return 2 * (6 + 36) + 36 + 1
 
-    @property
+    @cached_property
     def null_row_count(self) -> int:
         """Equality rows keeping the wrench in a degenerate cone's span; only
         robots whose every contact is a point can have such phases."""
@@ -219,7 +222,7 @@ class CentroidalOcp:
             return 0
         return 0 if any(e.kind == "planar" for e in self.robot.config.effectors.values()) else 6
 
-    @property
+    @cached_property
     def contact_constraint_size(self) -> int:
         """Path constraints of the contacts at one node."""
         if self.settings.control == "forces":
@@ -555,33 +558,69 @@ class CentroidalOcp:
         ubg = np.zeros(self.constraint_size)
         phases = [sequence.phases[i] for i in grid.phase_of_interval]
         reference = self.window_reference(sequence, grid)
+        for k, phase in enumerate(phases):
+            P_int[:, k] = self._interval_column(phase, reference)
+        P_int[0] = grid.durations
         if self.durations:
             P_int[-2:] = self.scale_flags(sequence, grid)
-        for k, phase in enumerate(phases):
-            P_int[0, k] = grid.durations[k]
-            P_int[1:4, k] = reference
-            for index, slot in enumerate(self.slots):
-                patch = phase.contact(slot.name)
-                base = 4 + 13 * index
-                rotation = np.eye(3) if patch is None else np.asarray(patch.rotation_world)
-                P_int[base + 4:base + 13, k] = rotation.reshape(-1, order="F")
-                if patch is not None:
-                    P_int[base, k] = 1.0
-                    P_int[base + 1:base + 4, k] = patch.position_world
+        size = self.contact_constraint_size
         for k in range(N + 1):
-            neighbours = [phases[i] for i in (k - 1, k) if 0 <= i < N]
-            rows = self.path_rows[k][:self.contact_constraint_size]
+            neighbours = tuple(phases[i] for i in (k - 1, k) if 0 <= i < N)
+            column, lower, upper = self._node_column(neighbours, reference)
+            P_node[:, k] = column
+            rows = self.path_rows[k]
+            lbg[rows[:size]] = lower
+            ubg[rows[:size]] = upper
             if self.durations:
-                lbg[self.path_rows[k][-1]], ubg[self.path_rows[k][-1]] = self.settings.duration_bounds
-            if self.settings.control == "forces":
-                self._force_node(k, neighbours, reference, rows, P_node, lbg, ubg)
-            elif self.settings.wrench_cone == "linear":
-                self._linear_wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
-            else:
-                self._wrench_node(k, neighbours, reference, rows, P_node, lbg, ubg)
+                lbg[rows[-1]], ubg[rows[-1]] = self.settings.duration_bounds
         P_node[-1, grid.at_rest_from:] = 1.0
         p = np.concatenate([x0, P_int.reshape(-1, order="F"), P_node.reshape(-1, order="F")])
         return p, lbx, ubx, lbg, ubg
+
+    def _interval_column(self, phase: ContactPhase, reference: np.ndarray) -> np.ndarray:
+        """An interval's parameters but its duration: reference point, then per
+        effector its activity, position and rotation (cached: a phase's
+        intervals, in every window that shares its reference, have the same)."""
+        key = (id(phase), reference.tobytes())
+        cached = self._interval_columns.get(key)
+        if cached is not None and cached[0] is phase:
+            return cached[1]
+        column = np.zeros(self.interval_parameter_size)
+        column[1:4] = reference
+        for index, slot in enumerate(self.slots):
+            patch = phase.contact(slot.name)
+            base = 4 + 13 * index
+            rotation = np.eye(3) if patch is None else np.asarray(patch.rotation_world)
+            column[base + 4:base + 13] = rotation.reshape(-1, order="F")
+            if patch is not None:
+                column[base] = 1.0
+                column[base + 1:base + 4] = patch.position_world
+        if len(self._interval_columns) > 4096:
+            self._interval_columns.clear()
+        self._interval_columns[key] = (phase, column)
+        return column
+
+    def _node_column(self, neighbours: tuple[ContactPhase, ...], reference: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A node's parameters and the bounds of its contact rows, from the
+        phases on either side of it (cached, like the intervals')."""
+        key = (tuple(id(phase) for phase in neighbours), reference.tobytes())
+        cached = self._node_columns.get(key)
+        if cached is not None and all(a is b for a, b in zip(cached[0], neighbours)):
+            return cached[1]
+        column = np.zeros((self.node_parameter_size, 1))
+        rows = np.arange(self.contact_constraint_size)
+        lower, upper = np.zeros(len(rows)), np.zeros(len(rows))
+        if self.settings.control == "forces":
+            self._force_node(0, list(neighbours), reference, rows, column, lower, upper)
+        elif self.settings.wrench_cone == "linear":
+            self._linear_wrench_node(0, list(neighbours), reference, rows, column, lower, upper)
+        else:
+            self._wrench_node(0, list(neighbours), reference, rows, column, lower, upper)
+        if len(self._node_columns) > 4096:
+            self._node_columns.clear()
+        self._node_columns[key] = (neighbours, (column[:, 0], lower, upper))
+        return column[:, 0], lower, upper
 
     def pieces(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
         """Phase index of each interval, or -1 on the at-rest tail after the
@@ -826,7 +865,7 @@ class CentroidalOcp:
                          previous.primal[self.force_index]])
         offset = previous.wrench_reference - reference
         old[:, STATE_SIZE + 3:STATE_SIZE + 6] += np.cross(offset, old[:, STATE_SIZE:STATE_SIZE + 3])
-        new = np.column_stack([np.interp(grid.times, previous.grid.times, column) for column in old.T])
+        new = _interpolate_rows(previous.grid.times, old, grid.times)
         guess = np.zeros(self.variable_size)
         guess[self.x_index] = new[:, :STATE_SIZE]
         guess[self.wrench_index] = new[:, STATE_SIZE:STATE_SIZE + 6]
@@ -870,21 +909,37 @@ class CentroidalOcp:
                 points[slot.name] = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
         return points
 
+    @cached_property
+    def distribution_newton(self) -> PaddedNewton | None:
+        """The compiled dual Newton solve of the nodes' force distributions
+        (:mod:`..cwc.dual_newton`), for up to every contact point of the robot;
+        None when the OCP is interpreted (each node whose least-norm forces
+        leave a cone then gets an SOCP: ~0.1 ms each, all 21 nodes of a
+        horizon at rest near an edge of the support)."""
+        if not self.settings.compiled or self.settings.control != "wrench":
+            return None
+        from ..cwc.dual_newton import PaddedNewton, newton_distribution_function
+
+        return PaddedNewton(NativeFunction(newton_distribution_function(self.point_count)), self.point_count)
+
     def distribute_wrenches(self, sequence: ContactSequence, grid: ShootingGrid, wrench: np.ndarray,
                             reference: np.ndarray) -> dict[str, np.ndarray]:
         """Point forces [N] reproducing each node's wrench in the exact cones
-        (an SOCP); NaN where no distribution exists."""
+        (the minimum-norm ones); NaN where no distribution exists."""
         weight = self.robot.mass * G0
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
-        groups: dict[int, tuple[_NodeContacts, list[int]]] = {}
+        groups: dict[tuple, tuple[_NodeContacts, list[int]]] = {}
         for k in range(len(grid.times)):
             contacts = self._node_contacts(sequence, grid, k)
             if contacts is not None:
-                groups.setdefault(id(contacts), (contacts, []))[1].append(k)
+                # a switch node pushes with the contacts of one of its phases: the same group
+                key = (id(contacts.cone), contacts.point_counts)
+                groups.setdefault(key, (contacts, []))[1].append(k)
         # the nodes that share a contact set are distributed together
         for contacts, nodes in groups.values():
             transfer = _wrench_transfer(reference - contacts.cone.contacts.reference_point)
-            node_forces = contacts.cone.distribute(wrench[nodes] @ transfer.T * weight)
+            node_forces = contacts.cone.distribute(wrench[nodes] @ transfer.T * weight,
+                                                   newton=self.distribution_newton)
             cursor = 0
             for name, count in contacts.point_counts:
                 forces[name][nodes] = node_forces[:, cursor:cursor + count]
@@ -935,6 +990,17 @@ class _NodeContacts:
 
     cone: ExactCwc
     point_counts: tuple[tuple[str, int], ...]
+
+
+def _interpolate_rows(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """``np.interp`` of every column of ``values`` (one row per time, times
+    increasing) at ``new_times``, held constant outside ``times``."""
+    clipped = np.clip(new_times, times[0], times[-1])
+    right = np.clip(np.searchsorted(times, clipped, side="right"), 1, len(times) - 1)
+    left = right - 1
+    span = times[right] - times[left]
+    weight = np.divide(clipped - times[left], span, out=np.zeros_like(clipped), where=span > 0)
+    return values[left] + weight[:, None] * (values[right] - values[left])
 
 
 def _wrench_transfer(shift: np.ndarray) -> np.ndarray:
