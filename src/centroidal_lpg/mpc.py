@@ -132,6 +132,7 @@ class RecedingHorizon:
                 first contacts.
         """
         self.sequence = sequence
+        self.ocp.prepare(sequence)
         self._x0 = initial_state(sequence, self.robot) if x0 is None else np.asarray(x0, dtype=float)
         self._solution = None
         self._plan = None

@@ -900,7 +900,14 @@ class CentroidalOcp:
     def node_contact_points(self, sequence: ContactSequence, grid: ShootingGrid, k: int
                             ) -> dict[str, np.ndarray]:
         """World contact points [m] of the effectors that may push at node k."""
-        phases = [sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals]
+        return self._contact_points(self._node_phases(sequence, grid, k))
+
+    def _node_phases(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> tuple[ContactPhase, ...]:
+        """The phases of the intervals on either side of node k."""
+        return tuple(sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals)
+
+    def _contact_points(self, phases: tuple[ContactPhase, ...]) -> dict[str, np.ndarray]:
+        """World contact points [m] of the effectors in contact in every one of ``phases``."""
         points = {}
         for slot in self.slots:
             patches = [ph.contact(slot.name) for ph in phases]
@@ -908,6 +915,31 @@ class CentroidalOcp:
                 patch = patches[0]
                 points[slot.name] = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
         return points
+
+    def prepare(self, sequence: ContactSequence) -> None:
+        """Build what the windows of ``sequence`` will need per phase (its CWC,
+        and the exact cones of the force distribution, within phases and
+        across switches), so that a receding-horizon tick does not pay
+        1-3 ms when a phase enters its window.
+
+        A phase whose cones cannot be built is skipped: the solve whose window
+        first holds it reports why, as without this preparation.
+        """
+        if self.settings.control != "wrench":
+            return
+        phases = sequence.phases
+        for group in [(phase,) for phase in phases] + list(zip(phases[:-1], phases[1:])):
+            try:
+                if len(group) == 1 and self.settings.wrench_cone == "linear":
+                    self._phase_linear_cone(group[0])
+                elif len(group) == 1:
+                    self._phase_cone(group[0])
+                contacts = self._phases_contacts(group)
+                if contacts is not None:
+                    contacts.cone._least_norm  # noqa: B018
+                    contacts.cone._reduced_wrench_map  # noqa: B018
+            except (ValueError, PlanError):
+                continue
 
     @cached_property
     def distribution_newton(self) -> PaddedNewton | None:
@@ -930,7 +962,7 @@ class CentroidalOcp:
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
         groups: dict[tuple, tuple[_NodeContacts, list[int]]] = {}
         for k in range(len(grid.times)):
-            contacts = self._node_contacts(sequence, grid, k)
+            contacts = self._phases_contacts(self._node_phases(sequence, grid, k))
             if contacts is not None:
                 # a switch node pushes with the contacts of one of its phases: the same group
                 key = (id(contacts.cone), contacts.point_counts)
@@ -947,19 +979,23 @@ class CentroidalOcp:
         return forces
 
     def _node_contacts(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> _NodeContacts | None:
-        """The exact cone of the contacts that may push at node k (None: no contact), cached per
-        pair of neighbouring phases: the nodes of a phase, and of successive windows, share it."""
-        phases = tuple(sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals)
+        """The exact cone of the contacts that may push at node k (None: no contact)."""
+        return self._phases_contacts(self._node_phases(sequence, grid, k))
+
+    def _phases_contacts(self, phases: tuple[ContactPhase, ...]) -> _NodeContacts | None:
+        """The exact cone of the contacts in every one of ``phases`` (None: no contact), cached per
+        tuple of phases: the nodes of a phase, and of successive windows, share it."""
         key = tuple(id(phase) for phase in phases)
         cached = self._node_contacts_cache.get(key)
         if cached is not None and all(a is b for a, b in zip(cached[0], phases)):
             return cached[1]
         from ..cwc import ExactCwc
 
-        points = self.node_contact_points(sequence, grid, k)
+        points = self._contact_points(phases)
         contacts = None
         if points:
-            patches = {name: self._patch(sequence, grid, k, name) for name in points}
+            # where an effector is in contact on both sides, it is at the same place
+            patches = {name: phases[-1].contact(name) or phases[0].contact(name) for name in points}
             stacked = np.vstack(list(points.values()))
             normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
             mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
@@ -977,10 +1013,6 @@ class CentroidalOcp:
             self._node_contacts_cache.clear()
         self._node_contacts_cache[key] = (phases, contacts)
         return contacts
-
-    def _patch(self, sequence: ContactSequence, grid: ShootingGrid, k: int, effector: str):
-        phase = sequence.phases[grid.phase_of_interval[min(k, self.intervals - 1)]]
-        return phase.contact(effector) or sequence.phases[grid.phase_of_interval[k - 1]].contact(effector)
 
 
 @dataclass(frozen=True)
