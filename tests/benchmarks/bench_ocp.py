@@ -97,21 +97,50 @@ def scaling(robot, phase_counts: list[int]) -> list[dict]:
     return rows
 
 
-def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True) -> dict:
+def steal_seconds() -> float | None:
+    """CPU time the hypervisor gave to other guests so far, all cores [s]
+    (Linux ``/proc/stat``; None elsewhere): stalls no code of ours can avoid."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks: int = 3) -> dict:
+    """Ticks every ``tick_s`` over ``walks`` successive flat walks (a new plan
+    each, as a node receives them); per tick, the solve's wall time and its
+    parts."""
     sequence = load_scenario("flat_walk").sequence
     mpc = RecedingHorizon(robot, OcpSettings(control="wrench", compiled=compiled), horizon_s)
-    mpc.set_sequence(sequence)
-    mpc.step(0.0)
     times, iterations, fallbacks = [], [], 0
-    ticks = np.arange(tick_s, sequence.duration + 1e-9, tick_s)
-    for t in tqdm(ticks, desc=f"receding horizon ({'compiled' if compiled else 'interpreted'})"):
-        result = mpc.step(float(t))
-        times.append(result.solve_time_s)
-        iterations.append(result.iterations)
-        fallbacks += result.fallback
+    parts = {"parameters_s": [], "solver_s": [], "trajectory_s": []}
+    ticks = np.arange(0.0, sequence.duration + 1e-9, tick_s)
+    steal_start, wall_start = steal_seconds(), time.perf_counter()
+    for walk in range(walks):
+        mpc.set_sequence(sequence)
+        mpc.step(0.0)  # cold start: not a re-solve
+        for t in tqdm(ticks[1:], desc=f"receding horizon ({'compiled' if compiled else 'interpreted'}, "
+                                      f"walk {walk + 1}/{walks})"):
+            result = mpc.step(float(t))
+            times.append(result.solve_time_s)
+            iterations.append(result.iterations)
+            fallbacks += result.fallback
+            if result.ok:
+                for name, values in parts.items():
+                    values.append(mpc._solution.timings[name])
+    wall = time.perf_counter() - wall_start
+    steal_end = steal_seconds()
+    times_ms = np.asarray(times) * 1e3
     return {"horizon_s": horizon_s, "compiled": compiled, "intervals": mpc.ocp.intervals, "tick_s": tick_s,
-            "ticks": len(times),
+            "walks": walks, "ticks": len(times),
             "median_s": float(np.median(times)), "p99_s": float(np.percentile(times, 99)),
+            "p90_s": float(np.percentile(times, 90)), "max_s": float(np.max(times)),
+            "ticks_over_10ms": int(np.sum(times_ms > 10.0)),
+            "parts_median_s": {name: float(np.median(values)) for name, values in parts.items()},
+            "parts_p99_s": {name: float(np.percentile(values, 99)) for name, values in parts.items()},
+            # share of the machine's CPU time taken by the hypervisor during the run
+            "steal_share": None if steal_start is None else (steal_end - steal_start) / (wall * (os.cpu_count() or 1)),
             "median_iterations": float(np.median(iterations)), "fallbacks": int(fallbacks)}
 
 
@@ -191,7 +220,7 @@ def main() -> None:
                            "ratio": baseline["baseline_s"] / ours.solve_time_s}
     tick = 0.1 if args.quick else 0.01  # every 10 ms: the 100 Hz the target asks for
     results["horizon"] = horizon(robot, 2.0, tick)
-    results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False)
+    results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False, walks=1)
     results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
     results["machine"]["load_average_end"] = os.getloadavg()  # other jobs share the cores: report both ends
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
@@ -207,9 +236,14 @@ def main() -> None:
               f"{row.get('paper_total_s', float('nan')):6.2f}s {row.get('speedup_vs_paper', float('nan')):5.1f}")
     for key in ("horizon", "horizon_interpreted"):
         h = results[key]
+        steal = "n/a" if h["steal_share"] is None else f"{h['steal_share'] * 100:.1f} %"
         print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}): "
-              f"median {h['median_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms over {h['ticks']} ticks, "
+              f"median {h['median_s'] * 1e3:.1f} ms, p90 {h['p90_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms, "
+              f"max {h['max_s'] * 1e3:.1f} ms over {h['ticks']} ticks ({h['walks']} walks; "
+              f"{h['ticks_over_10ms']} over 10 ms; steal {steal}), "
               f"{h['median_iterations']:.0f} iterations, {h['fallbacks']} fallbacks")
+        print("  median parts: " + ", ".join(f"{name[:-2]} {value * 1e3:.2f} ms"
+                                              for name, value in h["parts_median_s"].items()))
     b = results["baseline"]
     print(f"Baseline Opti+IPOPT collocation: {b['baseline_s']:.3f} s vs ours {b['ours_s']:.3f} s "
           f"(x{b['ratio']:.1f}), CoM RMS difference {b['com_rms_difference_m'] * 1e3:.1f} mm")

@@ -167,9 +167,10 @@ class PaddedNewton:
         size = len(normals)
         if size > self.capacity:
             raise ValueError(f"the dual Newton solve handles {self.capacity} contact points, the set has {size}")
-        padded_map = np.zeros((6, 3 * self.capacity))
+        # column-major, as the generated C reads them: no copy per call
+        padded_map = np.zeros((6, 3 * self.capacity), order="F")
         padded_map[:, :3 * size] = wrench_map
-        padded_normals = np.zeros((3, self.capacity))
+        padded_normals = np.zeros((3, self.capacity), order="F")
         padded_normals[2] = 1.0
         padded_normals[:, :size] = normals.T
         padded_mu = np.ones(self.capacity)

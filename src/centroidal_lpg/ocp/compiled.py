@@ -99,18 +99,22 @@ class NativeFunction:
         self._work_pointers = (self._integer_work.ctypes.data_as(ctypes.c_void_p),
                                self._real_work.ctypes.data_as(ctypes.c_void_p))
 
-    def __call__(self, *inputs: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Evaluate; inputs of the function's shapes (or as many values), outputs as (rows, columns) arrays."""
+    def __call__(self, *inputs: np.ndarray | float) -> tuple[np.ndarray, ...]:
+        """Evaluate; inputs of the function's shapes (or as many values, column
+        by column), outputs as (rows, columns) arrays."""
         if len(inputs) != len(self.input_shapes):
             raise ValueError(f"expected {len(self.input_shapes)} inputs, got {len(inputs)}")
-        keep = []
-        for index, (value, shape) in enumerate(zip(inputs, self.input_shapes)):
-            column_major = np.asfortranarray(np.asarray(value, dtype=float).reshape(shape, order="F"))
-            keep.append(column_major)
-            self._args[index] = column_major.ctypes.data
+        keep = []  # the arrays whose addresses are passed, alive until the call returns
+        for index, (value, (rows, columns)) in enumerate(zip(inputs, self.input_shapes)):
+            array = value if (type(value) is np.ndarray and value.dtype == np.float64
+                              and value.flags.f_contiguous) else np.asfortranarray(value, dtype=float)
+            if array.size != rows * columns:
+                raise ValueError(f"input {index}: expected {rows}x{columns} values, got shape {array.shape}")
+            keep.append(array)
+            self._args[index] = array.__array_interface__["data"][0]
         outputs = [np.zeros(shape, order="F") for shape in self.output_shapes]
         for index, output in enumerate(outputs):
-            self._results[index] = output.ctypes.data
+            self._results[index] = output.__array_interface__["data"][0]
         status = self._entry(self._args, self._results, *self._work_pointers, 0)
         if status != 0:
             raise RuntimeError(f"compiled function returned {status}")
