@@ -67,7 +67,8 @@ class NativeFunction:
 
     For small functions called often from Python: CasADi's own call costs
     ~0.1-0.2 ms in argument conversion, this one a few microseconds. Inputs
-    and outputs must be dense.
+    and outputs must be dense. One instance holds one work buffer: calls
+    from several threads need one instance each.
 
     Args:
         function: The function; its C is built once per machine (cached
