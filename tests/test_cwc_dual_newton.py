@@ -68,18 +68,17 @@ def test_projection_jacobian_matches_finite_differences():
     assert checked >= 190
 
 
-@pytest.mark.parametrize("contacts, converging", [
-    (talos_stance(2).contacts, 1.0),
-    (talos_stance(4).contacts, 1.0),  # grippers on a wall: non-coplanar normals
-    # a 5D span, where G dPi G^T is singular on it once both cones are active
-    (make_contact_set([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]], [[0.0, 0.0, 1.0]] * 2, 0.5, [0.1, 0.0, 0.8]), 0.6),
+@pytest.mark.parametrize("contacts", [
+    talos_stance(2).contacts,
+    talos_stance(4).contacts,  # grippers on a wall: non-coplanar normals
+    # a 5D span, where G dPi G^T can be singular on it once both cones are active
+    make_contact_set([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]], [[0.0, 0.0, 1.0]] * 2, 0.5, [0.1, 0.0, 0.8]),
 ], ids=["feet", "feet_and_grippers", "two_points"])
-def test_newton_forces_are_the_socp_optimum(contacts, converging):
+def test_newton_forces_are_the_socp_optimum(contacts):
     """On seeded random wrenches, inside (random forces in the cones, with
     contacts left unloaded so that cones are active) and outside (pulling),
-    the Newton solve converges only where the SOCP finds a distribution, to
-    the same forces (at least as small), and on at least ``converging`` of
-    those."""
+    the Newton solve converges exactly where the SOCP finds a distribution,
+    to the same forces (at least as small)."""
     exact = ExactCwc(contacts)
     rng = np.random.default_rng(2)
     wrenches = []
@@ -100,10 +99,10 @@ def test_newton_forces_are_the_socp_optimum(contacts, converging):
     active_cones = feasible = 0
     for wrench, force, residual in zip(wrenches, forces, residuals):
         reference = exact.distribution(wrench)
-        feasible += reference is not None
-        if reference is None or residual > RESIDUAL_TOLERANCE:
-            assert reference is not None or residual > RESIDUAL_TOLERANCE
+        assert (residual <= RESIDUAL_TOLERANCE) == (reference is not None)
+        if reference is None:
             continue
+        feasible += 1
         # Clarabel stops at 1e-9 gaps, a few 1e-6 off in the forces; Newton's
         # f = Pi(G^T lambda) with G f = w is the KKT point itself: never worse
         np.testing.assert_allclose(force, reference.forces_world, atol=1e-5)
@@ -111,8 +110,7 @@ def test_newton_forces_are_the_socp_optimum(contacts, converging):
         np.testing.assert_allclose(exact.wrench_map @ force.ravel(), wrench, atol=1e-10)
         assert exact._cone_violation(force.ravel()) <= 1e-14
         active_cones += exact._cone_violation(exact._least_norm @ wrench) > 1e-9
-    assert feasible >= 50 and (residuals <= RESIDUAL_TOLERANCE).sum() >= converging * feasible
-    assert active_cones >= 10
+    assert feasible >= 50 and active_cones >= 10
 
 
 def test_distribute_with_newton_matches_the_socps():

@@ -31,8 +31,8 @@ NEWTON_STEPS = 4
 converge in 2 to 4; a call that ends above the tolerance is continued."""
 
 NEWTON_CALLS = 3
-"""Calls at most: on 400 seeded random wrenches on the TALOS feet, one needs
-more than 8 steps, none more than 10."""
+"""Calls at most: on 400 seeded random wrenches on each of the TALOS feet,
+feet + grippers and a two-point contact, none needed more than 9 steps."""
 
 RESIDUAL_TOLERANCE = 1e-11
 """Largest accepted ``||G f - w||`` for a unit wrench."""
@@ -128,7 +128,11 @@ def newton_distribution_function(point_count: int, steps: int = NEWTON_STEPS) ->
     multiplier = ca.if_else(restart > 0.5, least_norm, start)
     for _ in range(steps):
         forces, hessian = forces_and_hessian(multiplier)
-        multiplier = multiplier + ca.solve(hessian, wrench - wrench_map @ forces)
+        residual = wrench - wrench_map @ forces
+        # a converged multiplier stays: where G dPi G^T is singular on the span
+        # (few points, all cones active), a step on a 1e-16 residual can diverge
+        step = ca.if_else(ca.norm_2(residual) <= RESIDUAL_TOLERANCE, ca.DM.zeros(6), ca.solve(hessian, residual))
+        multiplier = multiplier + step
     forces, _ = forces_and_hessian(multiplier)
     return ca.Function(f"dual_newton_{point_count}", [wrench_map, normals, mu, wrench, start, restart],
                        [multiplier, forces, ca.norm_2(wrench - wrench_map @ forces)],
