@@ -209,6 +209,12 @@ def main() -> None:
     repeats = 1 if args.quick else 3
     results = {"machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
                            "load_average": os.getloadavg(), "casadi": ca.__version__}}
+    tick = 0.1 if args.quick else 0.01  # every 10 ms: the 100 Hz the target asks for
+    # first, in a process that holds only the horizon's OCP, as the lpg node does: after
+    # the Table I solves (338-interval OCPs in memory) the same ticks took 4.7 / 15.6 ms
+    # median / p99 instead of 4.1 / 10.2 (same hour, idle machine; not the GC)
+    results["horizon"] = horizon(robot, 2.0, tick)
+    results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False, walks=1)
     results["table1"] = table1(robot, repeats)
     sequence = load_scenario("flat_walk").sequence
     intervals = intervals_for(sequence)
@@ -218,9 +224,6 @@ def main() -> None:
     baseline = collocation_baseline(robot, sequence, intervals, ours)
     results["baseline"] = {"scenario": "flat_walk", "ours_s": ours.solve_time_s, **baseline,
                            "ratio": baseline["baseline_s"] / ours.solve_time_s}
-    tick = 0.1 if args.quick else 0.01  # every 10 ms: the 100 Hz the target asks for
-    results["horizon"] = horizon(robot, 2.0, tick)
-    results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False, walks=1)
     results["scaling"] = scaling(robot, [3, 9, 21] if args.quick else [3, 5, 11, 21, 31, 41])
     results["machine"]["load_average_end"] = os.getloadavg()  # other jobs share the cores: report both ends
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
