@@ -28,8 +28,8 @@ import numpy as np
 
 NEWTON_STEPS = 4
 """Steps unrolled in one call. From the least-norm start 86-94 % of the
-seeded wrenches below (per set) converge within 4; a call that ends above the tolerance is
-continued."""
+seeded wrenches below (per set) converge within 4; a call that ends above
+the tolerance is continued."""
 
 NEWTON_CALLS = 3
 """Calls at most: on 400 seeded random wrenches on each of the TALOS feet,
@@ -67,6 +67,18 @@ def _cone_pieces(vector: ca.SX, normal: ca.SX, mu: ca.SX) -> _ConePieces:
                        mu * scale / tangential_norm)
 
 
+def _projection(pieces: _ConePieces, vector: ca.SX) -> ca.SX:
+    return pieces.inside * vector + pieces.boundary * pieces.scale * pieces.edge
+
+
+def _sandwiched_jacobian(pieces: _ConePieces, mu: ca.SX, left: ca.SX, inside_block: ca.SX) -> ca.SX:
+    """``A dPi A^T`` for a matrix A with 3 columns, ``inside_block = A A^T``:
+    the rank-2 boundary piece is applied through ``A e`` and ``A b``."""
+    left_edge, left_across = left @ pieces.edge, left @ pieces.across
+    boundary = left_edge @ left_edge.T / (1 + mu**2) + pieces.ratio * (left_across @ left_across.T)
+    return pieces.inside * inside_block + pieces.boundary * boundary
+
+
 def project_on_cone(vector: ca.SX, normal: ca.SX, mu: ca.SX) -> ca.SX:
     """Euclidean projection of a 3D vector on the Coulomb cone
     ``||v - (n . v) n|| <= mu n . v`` (unit ``normal``).
@@ -75,18 +87,15 @@ def project_on_cone(vector: ca.SX, normal: ca.SX, mu: ca.SX) -> ca.SX:
     onto the boundary ray through v's tangential direction u, as
     ``s (n + mu u)``, ``s = (n . v + mu ||v_t||) / (1 + mu^2)``.
     """
-    pieces = _cone_pieces(vector, normal, mu)
-    return pieces.inside * vector + pieces.boundary * pieces.scale * pieces.edge
+    return _projection(_cone_pieces(vector, normal, mu), vector)
 
 
 def projection_jacobian(vector: ca.SX, normal: ca.SX, mu: ca.SX) -> ca.SX:
     """dPi/dv of :func:`project_on_cone` (3x3): the identity inside, zero in
     the polar cone, and on the boundary the rank-2
     ``e e^T / (1 + mu^2) + (mu s / ||v_t||) b b^T``, ``e = n + mu u``,
-    ``b = n x u``."""
-    pieces = _cone_pieces(vector, normal, mu)
-    boundary = pieces.edge @ pieces.edge.T / (1 + mu**2) + pieces.ratio * (pieces.across @ pieces.across.T)
-    return pieces.inside * ca.SX.eye(3) + pieces.boundary * boundary
+    ``b = n x u`` (the Newton solve's blocks are ``G_k dPi G_k^T`` of it)."""
+    return _sandwiched_jacobian(_cone_pieces(vector, normal, mu), mu, ca.SX.eye(3), ca.SX.eye(3))
 
 
 def newton_distribution_function(point_count: int, steps: int = NEWTON_STEPS) -> ca.Function:
@@ -110,12 +119,9 @@ def newton_distribution_function(point_count: int, steps: int = NEWTON_STEPS) ->
     column = ca.SX.sym("column", 6, 3)
     gram = ca.SX.sym("gram", 6, 6)  # G_k G_k^T: the block where the cone is not active
     pieces = _cone_pieces(vector, normal, friction)
-    column_edge, column_across = column @ pieces.edge, column @ pieces.across
-    projection = pieces.inside * vector + pieces.boundary * pieces.scale * pieces.edge
-    block = pieces.inside * gram + pieces.boundary * (column_edge @ column_edge.T / (1 + friction**2)
-                                                      + pieces.ratio * (column_across @ column_across.T))
     # one point's force and its block of G dPi G^T
-    point = ca.Function("cone_point", [column, gram, normal, friction, vector], [projection, block])
+    point = ca.Function("cone_point", [column, gram, normal, friction, vector],
+                        [_projection(pieces, vector), _sandwiched_jacobian(pieces, friction, column, gram)])
     columns = [wrench_map[:, 3 * k:3 * k + 3] for k in range(point_count)]
     grams = [c @ c.T for c in columns]
     regularisation = 1e-14 * ca.sumsqr(wrench_map) * ca.SX.eye(6)

@@ -95,6 +95,12 @@ class ExactCwc:
     def _least_norm(self) -> np.ndarray:
         return np.linalg.pinv(self.wrench_map)
 
+    def prepare_distribution(self) -> None:
+        """Build what ``distribute`` needs (the least-norm map, G in its range's
+        coordinates) now rather than on its first call."""
+        self._least_norm  # noqa: B018
+        self._reduced_wrench_map  # noqa: B018
+
     @cached_property
     def _reduced_wrench_map(self) -> np.ndarray:
         """G in the coordinates of its range's basis, padded with zero rows to 6:

@@ -928,18 +928,19 @@ class CentroidalOcp:
         if self.settings.control != "wrench":
             return
         phases = sequence.phases
-        for group in [(phase,) for phase in phases] + list(zip(phases[:-1], phases[1:])):
+        build_cone = self._phase_linear_cone if self.settings.wrench_cone == "linear" else self._phase_cone
+        for phase in phases:
             try:
-                if len(group) == 1 and self.settings.wrench_cone == "linear":
-                    self._phase_linear_cone(group[0])
-                elif len(group) == 1:
-                    self._phase_cone(group[0])
-                contacts = self._phases_contacts(group)
-                if contacts is not None:
-                    contacts.cone._least_norm  # noqa: B018
-                    contacts.cone._reduced_wrench_map  # noqa: B018
+                build_cone(phase)
             except (ValueError, PlanError):
                 continue
+        for group in [(phase,) for phase in phases] + list(zip(phases[:-1], phases[1:])):
+            try:
+                contacts = self._phases_contacts(group)
+            except (ValueError, PlanError):
+                continue
+            if contacts is not None:
+                contacts.cone.prepare_distribution()
 
     @cached_property
     def distribution_newton(self) -> PaddedNewton | None:
@@ -962,7 +963,7 @@ class CentroidalOcp:
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
         groups: dict[tuple, tuple[_NodeContacts, list[int]]] = {}
         for k in range(len(grid.times)):
-            contacts = self._phases_contacts(self._node_phases(sequence, grid, k))
+            contacts = self._node_contacts(sequence, grid, k)
             if contacts is not None:
                 # a switch node pushes with the contacts of one of its phases: the same group
                 key = (id(contacts.cone), contacts.point_counts)
