@@ -8,10 +8,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from centroidal_lpg.cwc import ExactCwc, make_contact_set, wrench_map
+from centroidal_lpg.cwc import ExactCwc
 from centroidal_lpg.cwc.dual_newton import (RESIDUAL_TOLERANCE, PaddedNewton, newton_distribution_function,
                                             project_on_cone, projection_jacobian)
-from centroidal_lpg.cwc.examples import talos_stance
+from centroidal_lpg.cwc.examples import loaded_unit_wrenches, talos_stance, two_point_contacts
 
 _vector, _normal, _mu = ca.SX.sym("v", 3), ca.SX.sym("n", 3), ca.SX.sym("mu")
 PROJECT = ca.Function("project", [_vector, _normal, _mu],
@@ -71,8 +71,7 @@ def test_projection_jacobian_matches_finite_differences():
 @pytest.mark.parametrize("contacts", [
     talos_stance(2).contacts,
     talos_stance(4).contacts,  # grippers on a wall: non-coplanar normals
-    # a 5D span, where G dPi G^T can be singular on it once both cones are active
-    make_contact_set([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]], [[0.0, 0.0, 1.0]] * 2, 0.5, [0.1, 0.0, 0.8]),
+    two_point_contacts(),  # a 5D span, where G dPi G^T can be singular on it once both cones are active
 ], ids=["feet", "feet_and_grippers", "two_points"])
 def test_newton_forces_are_the_socp_optimum(contacts):
     """On seeded random wrenches, inside (random forces in the cones, with
@@ -80,20 +79,8 @@ def test_newton_forces_are_the_socp_optimum(contacts):
     the Newton solve converges exactly where the SOCP finds a distribution,
     to the same forces (at least as small)."""
     exact = ExactCwc(contacts)
-    rng = np.random.default_rng(2)
-    wrenches = []
-    for _ in range(60):
-        directions = rng.normal(size=(contacts.size, 3))
-        normal_part = np.einsum("kj,kj->k", directions, contacts.normals_world)
-        tangential = directions - normal_part[:, None] * contacts.normals_world
-        tangential /= np.linalg.norm(tangential, axis=1, keepdims=True)
-        load = rng.exponential(size=contacts.size) * (rng.uniform(size=contacts.size) < 0.7)
-        forces = load[:, None] * (contacts.normals_world
-                                  + rng.uniform(0, 1, (contacts.size, 1)) * contacts.mu[:, None] * tangential)
-        wrenches.append(wrench_map(contacts) @ forces.ravel())
-    wrenches = np.array(wrenches + [-w for w in wrenches[:10]])
-    wrenches = wrenches[np.linalg.norm(wrenches, axis=1) > 0]
-    wrenches /= np.linalg.norm(wrenches, axis=1, keepdims=True)
+    inside = loaded_unit_wrenches(contacts, np.random.default_rng(2), 60)
+    wrenches = np.vstack([inside, -inside[:10]])
     forces, residuals = PaddedNewton(newton_distribution_function(contacts.size), contacts.size)(
         exact._reduced_wrench_map, contacts.normals_world, contacts.mu, exact._to_reduced(wrenches))
     active_cones = feasible = 0

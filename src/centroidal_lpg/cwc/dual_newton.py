@@ -27,13 +27,14 @@ import casadi as ca
 import numpy as np
 
 NEWTON_STEPS = 4
-"""Steps unrolled in one call. From the least-norm start 86-94 % of the
-seeded wrenches below (per set) converge within 4; a call that ends above
-the tolerance is continued."""
+"""Steps unrolled in one call. From the least-norm start 86-94 % of 400
+seeded wrenches per contact set converge within 4
+(``tests/benchmarks/bench_distribution.py``); a call that ends above the
+tolerance is continued."""
 
 NEWTON_CALLS = 3
-"""Calls at most: on 400 seeded random wrenches on each of the TALOS feet,
-feet + grippers and a two-point contact, none needed more than 9 steps."""
+"""Calls at most: on the TALOS feet, feet + grippers and a two-point contact
+none of those wrenches needed more than 9 steps."""
 
 RESIDUAL_TOLERANCE = 1e-11
 """Largest accepted ``||G f - w||`` for a unit wrench."""
@@ -155,9 +156,11 @@ class PaddedNewton:
     Args:
         function: ``dual_newton_<M>``, or anything called the same way and
             returning the same outputs (e.g. its compiled form,
-            ``ocp.compiled.NativeFunction``: a few microseconds of overhead
-            a call against ~150 us through CasADi's own call); sets of fewer than M points are
-            padded with points that carry no force (zero columns in G).
+            ``ocp.compiled.NativeFunction``: 20-25 us a wrench, against
+            85-100 us through CasADi's own call of the same library,
+            ``tests/benchmarks/bench_distribution.py``); sets of fewer than
+            M points are padded with points that carry no force (zero
+            columns in G).
         capacity: M.
     """
 

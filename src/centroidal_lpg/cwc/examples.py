@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..robot import load_robot
-from .rays import ContactSet, make_contact_set
+from .rays import ContactSet, make_contact_set, wrench_map
 
 GRAVITY = 9.81
 """Gravity [m/s^2]."""
@@ -92,3 +92,33 @@ def talos_step_stance(height: float = 0.15, length: float = 0.3, friction: float
     com_world = flat.com_world + 0.5 * offset
     contacts = make_contact_set(points, flat.contacts.normals_world, flat.contacts.mu, com_world)
     return Stance(f"2 contacts (step {100 * height:.0f} cm)", flat.effectors, contacts, com_world, flat.mass)
+
+
+def two_point_contacts() -> ContactSet:
+    """Two point contacts 0.2 m apart on flat ground, torques 0.8 m above: a
+    set whose wrenches span only 5D (no torque about the line through them)."""
+    return make_contact_set([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]], [[0.0, 0.0, 1.0]] * 2, 0.5, [0.1, 0.0, 0.8])
+
+
+def loaded_unit_wrenches(contacts: ContactSet, rng: np.random.Generator, count: int,
+                         unloaded: float = 0.3) -> np.ndarray:
+    """Unit wrenches of random point forces in the cones, shape (<= count, 6).
+
+    Each point carries a random load (exponential, zero with probability
+    ``unloaded``) and a tangential part anywhere up to its cone's edge, so
+    that the minimum-norm distributions of these wrenches have active cones
+    (the least-norm forces often leave them). All-zero draws are dropped.
+    """
+    wrenches = []
+    for _ in range(count):
+        directions = rng.normal(size=(contacts.size, 3))
+        normal_part = np.einsum("kj,kj->k", directions, contacts.normals_world)
+        tangential = directions - normal_part[:, None] * contacts.normals_world
+        tangential /= np.linalg.norm(tangential, axis=1, keepdims=True)
+        load = rng.exponential(size=contacts.size) * (rng.uniform(size=contacts.size) < 1.0 - unloaded)
+        forces = load[:, None] * (contacts.normals_world
+                                  + rng.uniform(0, 1, (contacts.size, 1)) * contacts.mu[:, None] * tangential)
+        wrenches.append(wrench_map(contacts) @ forces.ravel())
+    wrenches = np.array(wrenches)
+    wrenches = wrenches[np.linalg.norm(wrenches, axis=1) > 0]
+    return wrenches / np.linalg.norm(wrenches, axis=1, keepdims=True)

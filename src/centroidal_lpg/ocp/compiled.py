@@ -65,8 +65,9 @@ def compiled_library(solver: ca.Function, name: str, functions: Sequence[ca.Func
 class NativeFunction:
     """A CasADi function generated as C and called through ctypes.
 
-    For small functions called often from Python: CasADi's own call costs
-    ~0.1-0.2 ms in argument conversion, this one a few microseconds. Inputs
+    For small functions called often from Python: CasADi's own call of the
+    dual Newton library costs 85-100 us a wrench, this one 20-25 us, nearly
+    all of it the computation (``tests/benchmarks/bench_distribution.py``). Inputs
     and outputs must be dense. One instance holds one work buffer: calls
     from several threads need one instance each.
 
@@ -83,7 +84,8 @@ class NativeFunction:
                 not all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
             raise ValueError(f"{function.name()}: NativeFunction needs dense inputs and outputs")
         name = function.name()
-        self._library = ctypes.CDLL(str(_shared_library(name, [function])))
+        self.library_path = _shared_library(name, [function])
+        self._library = ctypes.CDLL(str(self.library_path))
         if self._library[f"{name}_casadi_int_size"]() != ctypes.sizeof(ctypes.c_longlong):
             raise ConfigError("OcpSettings", "compiled", f"{name}: casadi_int is not a long long")
         self._entry = self._library[name]
