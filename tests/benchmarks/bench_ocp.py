@@ -201,9 +201,22 @@ def collocation_baseline(robot, sequence: ContactSequence, intervals: int, ours)
             "com_rms_difference_m": difference, "same_optimum": difference < 0.02}
 
 
+def print_horizon(h: dict) -> None:
+    steal = "n/a" if h["steal_share"] is None else f"{h['steal_share'] * 100:.1f} %"
+    print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}): "
+          f"median {h['median_s'] * 1e3:.1f} ms, p90 {h['p90_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms, "
+          f"max {h['max_s'] * 1e3:.1f} ms over {h['ticks']} ticks ({h['walks']} walks; "
+          f"{h['ticks_over_10ms']} over 10 ms; steal {steal}), "
+          f"{h['median_iterations']:.0f} iterations, {h['fallbacks']} fallbacks")
+    print("  median parts: " + ", ".join(f"{name[:-2]} {value * 1e3:.2f} ms"
+                                          for name, value in h["parts_median_s"].items()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    parser.add_argument("--horizon-only", action="store_true",
+                        help="only the compiled receding horizon, printed (ocp.json is not written): a repeat run")
     args = parser.parse_args()
     robot = load_robot("talos")
     repeats = 1 if args.quick else 3
@@ -214,6 +227,9 @@ def main() -> None:
     # the Table I solves (338-interval OCPs in memory) the same ticks took 4.7 / 15.6 ms
     # median / p99 instead of 4.1 / 10.2 (same hour, idle machine; not the GC)
     results["horizon"] = horizon(robot, 2.0, tick)
+    if args.horizon_only:
+        print_horizon(results["horizon"])
+        return
     results["horizon_interpreted"] = horizon(robot, 2.0, tick, compiled=False, walks=1)
     results["table1"] = table1(robot, repeats)
     sequence = load_scenario("flat_walk").sequence
@@ -238,15 +254,7 @@ def main() -> None:
               f"{row['interpreted_total_s']:7.3f}s "
               f"{row.get('paper_total_s', float('nan')):6.2f}s {row.get('speedup_vs_paper', float('nan')):5.1f}")
     for key in ("horizon", "horizon_interpreted"):
-        h = results[key]
-        steal = "n/a" if h["steal_share"] is None else f"{h['steal_share'] * 100:.1f} %"
-        print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}): "
-              f"median {h['median_s'] * 1e3:.1f} ms, p90 {h['p90_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms, "
-              f"max {h['max_s'] * 1e3:.1f} ms over {h['ticks']} ticks ({h['walks']} walks; "
-              f"{h['ticks_over_10ms']} over 10 ms; steal {steal}), "
-              f"{h['median_iterations']:.0f} iterations, {h['fallbacks']} fallbacks")
-        print("  median parts: " + ", ".join(f"{name[:-2]} {value * 1e3:.2f} ms"
-                                              for name, value in h["parts_median_s"].items()))
+        print_horizon(results[key])
     b = results["baseline"]
     print(f"Baseline Opti+IPOPT collocation: {b['baseline_s']:.3f} s vs ours {b['ours_s']:.3f} s "
           f"(x{b['ratio']:.1f}), CoM RMS difference {b['com_rms_difference_m'] * 1e3:.1f} mm")
