@@ -8,6 +8,7 @@ Writes tests/benchmarks/results/ocp.json and prints the tables.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import platform
@@ -107,13 +108,53 @@ def steal_seconds() -> float | None:
         return None
 
 
+class MachineProbe:
+    """A fixed, deterministic CPU workload of about ``target_s`` [s], timed
+    between ticks: what the machine alone does to a job of a tick's length.
+    Its calibration takes the fastest of a few runs, so a probe that was
+    stalled at calibration cannot shorten every later one."""
+
+    def __init__(self, target_s: float = 4e-3, seed: int = 0) -> None:
+        self.target_s = target_s
+        self._matrix = np.random.default_rng(seed).standard_normal((60, 60)) / 60.0
+        fastest = min(self._timed(1) for _ in range(20))
+        self.repeats = max(1, int(round(target_s / fastest)))
+
+    def _timed(self, repeats: int) -> float:
+        start = time.perf_counter()
+        for _ in range(repeats):
+            x = self._matrix
+            for _ in range(60):
+                x = np.tanh(self._matrix @ x)
+        return time.perf_counter() - start
+
+    def __call__(self) -> float:
+        """Wall time of one run of the workload [s]."""
+        return self._timed(self.repeats)
+
+
+def percentiles_ms(values: list[float]) -> dict:
+    """Median, p90, p99 and max [s] and the count over 10 ms of a list of times [s]."""
+    array = np.asarray(values)
+    return {"median_s": float(np.median(array)), "p90_s": float(np.percentile(array, 90)),
+            "p99_s": float(np.percentile(array, 99)), "max_s": float(np.max(array)),
+            "ticks_over_10ms": int(np.sum(array > 10e-3))}
+
+
 def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks: int = 3) -> dict:
     """Ticks every ``tick_s`` over ``walks`` successive flat walks (a new plan
     each, as a node receives them); per tick, the solve's wall time and its
-    parts."""
+    parts.
+
+    Each tick is then solved a second time from the same state (a shallow
+    copy of the horizon taken before the tick: the same x0, grid and warm
+    start, so the same iterations), and a fixed workload runs (``MachineProbe``).
+    The faster of the two solves is the solver's own time: a stall of the
+    machine seldom hits both. The probe's spread is the machine's."""
     sequence = load_scenario("flat_walk").sequence
     mpc = RecedingHorizon(robot, OcpSettings(control="wrench", compiled=compiled), horizon_s)
-    times, iterations, fallbacks = [], [], 0
+    probe = MachineProbe()
+    times, replays, probes, iterations, fallbacks, replay_mismatches = [], [], [], [], 0, 0
     parts = {"parameters_s": [], "solver_s": [], "trajectory_s": []}
     ticks = np.arange(0.0, sequence.duration + 1e-9, tick_s)
     steal_start, wall_start = steal_seconds(), time.perf_counter()
@@ -122,8 +163,13 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
         mpc.step(0.0)  # cold start: not a re-solve
         for t in tqdm(ticks[1:], desc=f"receding horizon ({'compiled' if compiled else 'interpreted'}, "
                                       f"walk {walk + 1}/{walks})"):
+            twin = copy.copy(mpc)  # shares the OCP; step() rebinds, never mutates, the warm start
             result = mpc.step(float(t))
+            replay = twin.step(float(t))
+            probes.append(probe())
             times.append(result.solve_time_s)
+            replays.append(min(result.solve_time_s, replay.solve_time_s))
+            replay_mismatches += replay.iterations != result.iterations
             iterations.append(result.iterations)
             fallbacks += result.fallback
             if result.ok:
@@ -131,17 +177,20 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
                     values.append(mpc._solution.timings[name])
     wall = time.perf_counter() - wall_start
     steal_end = steal_seconds()
-    times_ms = np.asarray(times) * 1e3
+    iteration_array = np.asarray(iterations)
     return {"horizon_s": horizon_s, "compiled": compiled, "intervals": mpc.ocp.intervals, "tick_s": tick_s,
-            "walks": walks, "ticks": len(times),
-            "median_s": float(np.median(times)), "p99_s": float(np.percentile(times, 99)),
-            "p90_s": float(np.percentile(times, 90)), "max_s": float(np.max(times)),
-            "ticks_over_10ms": int(np.sum(times_ms > 10.0)),
+            "walks": walks, "ticks": len(times), **percentiles_ms(times),
+            # the solver's own time per tick: the faster of two identical solves
+            "solver_own": {**percentiles_ms(replays), "iteration_mismatches": int(replay_mismatches)},
+            # the same machine, same minutes: a fixed workload of about a tick's median
+            "machine_probe": {"workload_s": probe.target_s, **percentiles_ms(probes)},
             "parts_median_s": {name: float(np.median(values)) for name, values in parts.items()},
             "parts_p99_s": {name: float(np.percentile(values, 99)) for name, values in parts.items()},
             # share of the machine's CPU time taken by the hypervisor during the run
             "steal_share": None if steal_start is None else (steal_end - steal_start) / (wall * (os.cpu_count() or 1)),
-            "median_iterations": float(np.median(iterations)), "fallbacks": int(fallbacks)}
+            "median_iterations": float(np.median(iteration_array)),
+            "p99_iterations": float(np.percentile(iteration_array, 99)),
+            "max_iterations": int(iteration_array.max()), "fallbacks": int(fallbacks)}
 
 
 def collocation_baseline(robot, sequence: ContactSequence, intervals: int, ours) -> dict:
@@ -203,11 +252,18 @@ def collocation_baseline(robot, sequence: ContactSequence, intervals: int, ours)
 
 def print_horizon(h: dict) -> None:
     steal = "n/a" if h["steal_share"] is None else f"{h['steal_share'] * 100:.1f} %"
-    print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}): "
-          f"median {h['median_s'] * 1e3:.1f} ms, p90 {h['p90_s'] * 1e3:.1f} ms, p99 {h['p99_s'] * 1e3:.1f} ms, "
-          f"max {h['max_s'] * 1e3:.1f} ms over {h['ticks']} ticks ({h['walks']} walks; "
-          f"{h['ticks_over_10ms']} over 10 ms; steal {steal}), "
-          f"{h['median_iterations']:.0f} iterations, {h['fallbacks']} fallbacks")
+
+    def line(d: dict) -> str:
+        return (f"median {d['median_s'] * 1e3:.1f} ms, p90 {d['p90_s'] * 1e3:.1f} ms, p99 {d['p99_s'] * 1e3:.1f} ms, "
+                f"max {d['max_s'] * 1e3:.1f} ms, {d['ticks_over_10ms']} over 10 ms")
+
+    print(f"\nReceding horizon {h['horizon_s']} s ({'compiled' if h['compiled'] else 'interpreted'}), "
+          f"{h['ticks']} ticks ({h['walks']} walks), {h['median_iterations']:.0f} iterations "
+          f"(p99 {h['p99_iterations']:.0f}, max {h['max_iterations']}), {h['fallbacks']} fallbacks, steal {steal}")
+    print(f"  real time:               {line(h)}")
+    print(f"  solver's own (best of 2): {line(h['solver_own'])}"
+          f" ({h['solver_own']['iteration_mismatches']} ticks with other iterations)")
+    print(f"  machine probe ({h['machine_probe']['workload_s'] * 1e3:.0f} ms of fixed work): {line(h['machine_probe'])}")
     print("  median parts: " + ", ".join(f"{name[:-2]} {value * 1e3:.2f} ms"
                                           for name, value in h["parts_median_s"].items()))
 
