@@ -316,3 +316,27 @@ def test_cwc_alpha_is_a_number_in_0_1_or_tuned():
     for bad in (0.0, 1.5, "auto", None):
         with pytest.raises(ConfigError, match="cwc_alpha"):
             OcpSettings(cwc_alpha=bad)
+
+
+def test_an_ocp_on_fewer_effectors_is_smaller_with_the_same_optimum(robot, sequence, force_ocp, force_solution):
+    """The hands never touch in the flat walk: without their slots, the same
+    forces, at the feet's variables only."""
+    feet = CentroidalOcp(robot, OcpSettings(control="forces"), INTERVALS, effectors=sequence.effectors)
+    assert feet.slot_names == tuple(name for name in force_ocp.slot_names if name in sequence.effectors)
+    assert feet.force_size < force_ocp.force_size
+    solution = feet.solve(sequence)
+    assert solution.converged
+    assert np.max(np.abs(solution.trajectory.com - force_solution.trajectory.com)) < 1e-5
+    for name in feet.slot_names:
+        assert np.max(np.abs(solution.trajectory.contact_forces[name]
+                             - force_solution.trajectory.contact_forces[name])) < 1e-3 * robot.mass * G0
+
+
+def test_an_ocp_rejects_contacts_of_effectors_it_was_not_built_for(robot, sequence):
+    left_only = CentroidalOcp(robot, OcpSettings(control="wrench"), 4, effectors=sequence.effectors[:1])
+    with pytest.raises(PlanError) as error:
+        left_only.solve(sequence)
+    assert error.value.reason == "unknown_effector"
+    assert sequence.effectors[1] in str(error.value)
+    with pytest.raises(ValueError, match="not a non-empty subset"):
+        CentroidalOcp(robot, OcpSettings(control="wrench"), 4, effectors=["tail"])

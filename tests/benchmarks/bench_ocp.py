@@ -73,9 +73,11 @@ def table1(robot, repeats: int) -> list[dict]:
         if not scenario_path(name).is_file():
             continue
         sequence = load_scenario(name).sequence
-        interpreted = CentroidalOcp(robot, OcpSettings(control=control), intervals_for(sequence))
+        # only the effectors the scenario uses: the point-force problem has no variables for idle hands
+        effectors = sequence.effectors
+        interpreted = CentroidalOcp(robot, OcpSettings(control=control), intervals_for(sequence), effectors)
         baseline = solve_timed(interpreted, sequence, repeats)
-        ocp = CentroidalOcp(robot, OcpSettings(control=control, compiled=True), intervals_for(sequence))
+        ocp = CentroidalOcp(robot, OcpSettings(control=control, compiled=True), intervals_for(sequence), effectors)
         row = {"experiment": name, "control": control, "motion_s": sequence.duration,
                "intervals": ocp.intervals, "build_s": ocp.build_time_s, **solve_timed(ocp, sequence, repeats),
                "interpreted_total_s": baseline["total_s"], "interpreted_iterations": baseline["iterations"]}
@@ -92,7 +94,8 @@ def scaling(robot, phase_counts: list[int]) -> list[dict]:
     rows = []
     for phases in tqdm(phase_counts, desc="Fig. 10 scaling"):
         sequence = walk(max((phases - 1) // 2, 1))
-        ocp = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 3 * len(sequence.phases) + 2)
+        ocp = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), 3 * len(sequence.phases) + 2,
+                            sequence.effectors)
         result = solve_timed(ocp, sequence, 3)
         rows.append({"phases": len(sequence.phases), "intervals": ocp.intervals, **result})
     return rows

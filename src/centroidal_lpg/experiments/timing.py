@@ -50,7 +50,8 @@ def solve_scenario(robot, name: str, control: str, repeats: int = 1, **settings:
 
     sequence = load_scenario(name).sequence
     intervals = intervals_for(sequence.duration, len(sequence.phases), 10.0)
-    ocp = CentroidalOcp(robot, OcpSettings(control=control, **settings), intervals)
+    # only the effectors the scenario uses: the point-force problem has no variables for idle hands
+    ocp = CentroidalOcp(robot, OcpSettings(control=control, **settings), intervals, effectors=sequence.effectors)
     times, solution = [], None
     for _ in range(max(repeats, 1)):
         solution = ocp.solve(sequence)
@@ -121,7 +122,7 @@ def scaling(robot, phase_counts: list[int], progress: bool = True) -> list[dict[
         sequence = flat_walk_sequence(max((phases - 1) // 2, 1))
         intervals = intervals_for(sequence.duration, len(sequence.phases), 10.0)
         for control in ("wrench", "forces"):
-            ocp = CentroidalOcp(robot, OcpSettings(control=control), intervals)
+            ocp = CentroidalOcp(robot, OcpSettings(control=control), intervals, effectors=sequence.effectors)
             start = time.perf_counter()
             solution = ocp.solve(sequence)
             wall = time.perf_counter() - start

@@ -43,7 +43,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -160,15 +160,32 @@ class CentroidalOcp:
         robot: The robot (mass, effectors and their contact points).
         settings: Formulation, weights, transcription and solver options.
         intervals: Number of shooting intervals N (fixes the problem size).
+        effectors: The effectors the problem can put in contact, in the
+            robot's order whatever the order given; default all of the
+            robot's. Fewer make a smaller problem: on Exp. 1 with forces, the
+            feet alone have 24 force variables per node instead of 30.
+
+    Raises:
+        ValueError: ``effectors`` names an effector the robot does not have,
+            or none.
     """
 
-    def __init__(self, robot: RobotModel, settings: OcpSettings, intervals: int) -> None:
+    def __init__(self, robot: RobotModel, settings: OcpSettings, intervals: int,
+                 effectors: Sequence[str] | None = None) -> None:
         self.robot = robot
         self.settings = settings
         self.intervals = int(intervals)
+        known = robot.config.effectors
+        if effectors is not None:
+            unknown = sorted(set(effectors) - set(known))
+            if unknown or not effectors:
+                raise ValueError(f"effectors {unknown or '[]'} are not a non-empty subset of the robot's "
+                                 f"{sorted(known)}")
         self.slots: list[EffectorSlot] = []
         offset = 0
-        for name, effector in robot.config.effectors.items():
+        for name, effector in known.items():
+            if effectors is not None and name not in effectors:
+                continue
             points = effector.points_in_contact_frame
             self.slots.append(EffectorSlot(name, points, offset))
             offset += 3 * len(points)
@@ -190,6 +207,11 @@ class CentroidalOcp:
         self.build_time_s = time.perf_counter() - build_start
 
     # ------------------------------------------------------------------ layout
+    @cached_property
+    def slot_names(self) -> tuple[str, ...]:
+        """The effectors the problem can put in contact."""
+        return tuple(slot.name for slot in self.slots)
+
     @property
     def interval_parameter_size(self) -> int:
         """Per interval: duration, reference point r, per effector (a, p, R);
@@ -220,7 +242,8 @@ class CentroidalOcp:
         robots whose every contact is a point can have such phases."""
         if self.settings.control == "forces":
             return 0
-        return 0 if any(e.kind == "planar" for e in self.robot.config.effectors.values()) else 6
+        effectors = self.robot.config.effectors
+        return 0 if any(effectors[name].kind == "planar" for name in self.slot_names) else 6
 
     @cached_property
     def contact_constraint_size(self) -> int:
@@ -796,6 +819,10 @@ class CentroidalOcp:
         x0 = np.asarray(x0, dtype=float)
         if not np.all(np.isfinite(x0)):
             raise PlanError("non_finite", f"initial state is not finite: {x0.tolist()}")
+        missing = [name for name in sequence.effectors if name not in self.slot_names]
+        if missing:
+            raise PlanError("unknown_effector", f"effectors {missing} are in contact, but this OCP was built "
+                            f"for {list(self.slot_names)} only")
         if grid is None:
             horizon = sequence.duration + 0.2 - t0 if horizon is None else horizon
             grid = build_grid(sequence, t0, horizon, self.intervals)
