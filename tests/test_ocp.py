@@ -305,7 +305,7 @@ def test_default_barrier_depends_on_control_and_solver():
     assert OcpSettings(control="forces").initial_barrier == 3e-3
     assert OcpSettings(control="forces", solver="ipopt").initial_barrier == 1e-3
     assert OcpSettings(control="forces", barrier_init=0.1).initial_barrier == 0.1
-    for bad in (0.0, -1e-3, float("nan"), "1e-3"):
+    for bad in (0.0, -1e-3, float("nan"), "1e-3", True):
         with pytest.raises(ConfigError, match="barrier_init"):
             OcpSettings(barrier_init=bad)
 
@@ -313,7 +313,7 @@ def test_default_barrier_depends_on_control_and_solver():
 def test_cwc_alpha_is_a_number_in_0_1_or_tuned():
     assert OcpSettings(cwc_alpha="tuned").cwc_alpha == "tuned"
     assert OcpSettings(cwc_alpha=1).cwc_alpha == 1
-    for bad in (0.0, 1.5, "auto", None):
+    for bad in (0.0, 1.5, "auto", None, True):
         with pytest.raises(ConfigError, match="cwc_alpha"):
             OcpSettings(cwc_alpha=bad)
 

@@ -16,6 +16,11 @@ SOLVERS = ("fatrop", "ipopt")
 TUNED_ALPHA = "tuned"
 
 
+def _is_number(value: Any) -> bool:
+    """A real number, not a bool (YAML's ``yes`` would otherwise be 1)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 @dataclass(frozen=True)
 class OcpSettings:
     """Settings of the centroidal OCP (paper eq. 20).
@@ -133,10 +138,9 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "wrench_cone", f"'{self.wrench_cone}' is not quadratic/linear")
         if self.proxy_mode not in ("product", "min"):
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
-        if self.cwc_alpha != TUNED_ALPHA and not (isinstance(self.cwc_alpha, (int, float))
-                                                 and 0.0 < self.cwc_alpha <= 1.0):
+        if self.cwc_alpha != TUNED_ALPHA and not (_is_number(self.cwc_alpha) and 0.0 < self.cwc_alpha <= 1.0):
             raise ConfigError("OcpSettings", "cwc_alpha", f"{self.cwc_alpha!r} is neither in (0, 1] nor '{TUNED_ALPHA}'")
-        if self.barrier_init is not None and not (isinstance(self.barrier_init, (int, float))
+        if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
 
