@@ -12,7 +12,9 @@ from centroidal_lpg.cwc import ExactCwc
 from centroidal_lpg.experiments.consistency import check_consistency
 from centroidal_lpg.experiments.debris import DebrisTiming, debris_scenario
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, formulation_settings, intervals_for,
-                                                   read_records, run_debris, summarize)
+                                                   matching, read_records, run_debris, summarize)
+from wb_ik import IkSettings
+from wb_ik.settings import TaskGains
 
 SHORT = DebrisConfig(stones=2, intervals_per_second=5.0, ik_dt=0.01, timing=DebrisTiming(swing=0.8, support=0.4, initial=0.4,
                                                                             final=0.6))
@@ -44,6 +46,18 @@ def test_two_scenario_debris_run_produces_the_schema(tmp_path):
 
 
 @pytest.mark.slow
+def test_records_of_another_ik_are_neither_resumed_nor_run(tmp_path):
+    settings = IkSettings.from_yaml()
+    assert SHORT.ik == settings.fingerprint
+    stiffer = dataclasses.replace(settings, com=TaskGains(2 * settings.com.weight, settings.com.kp, settings.com.kd))
+    assert stiffer.fingerprint != settings.fingerprint
+    record = {"set": "simple", "seed": 0, "config": SHORT.key}
+    other = {**record, "config": {**SHORT.key, "ik": stiffer.fingerprint}}
+    assert matching([record, other], SHORT) == [record]
+    with pytest.raises(ValueError, match="config/ik.yaml"):
+        run_debris(1, tmp_path / "records.jsonl", dataclasses.replace(SHORT, ik=stiffer.fingerprint), progress=False)
+
+
 def test_consistency_check_accepts_fwc_and_flags_corrupted_forces():
     from centroidal_lpg.ocp import CentroidalOcp
     from centroidal_lpg.robot import load_robot

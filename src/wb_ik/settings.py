@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +14,10 @@ from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
+IK_REVISION = 1
+"""Bumped by any change of the IK's code that changes its motions (a change
+of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
+records made with another revision are not reused."""
 """The repository's ``config/ik.yaml``."""
 
 
@@ -196,6 +202,13 @@ class IkSettings:
         settings = cls(**sections, robots=robots)
         settings.validate(source)
         return settings
+
+    @property
+    def fingerprint(self) -> str:
+        """``IK_REVISION`` and a digest of every setting: equal fingerprints
+        give equal motions from equal plans."""
+        digest = hashlib.sha256(json.dumps(asdict(self), sort_keys=True, default=str).encode()).hexdigest()
+        return f"r{IK_REVISION}-{digest[:12]}"
 
     def validate(self, source: str = "<settings>") -> None:
         """Check ranges.

@@ -15,7 +15,7 @@ import json
 import os
 import time
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Iterable
@@ -61,6 +61,8 @@ class DebrisConfig:
             the time.
         with_ik: Run the IK on each successful centroidal solution.
         stones: Stepping stones per crossing (the paper's 12; fewer for tests).
+        ik: ``IkSettings.fingerprint`` of ``config/ik.yaml``, which the
+            workers track with: records of another IK are not resumed.
     """
 
     friction: float | None = 0.7
@@ -72,11 +74,18 @@ class DebrisConfig:
     ik_dt: float = 0.01
     with_ik: bool = True
     stones: int = 12
+    ik: str = field(default_factory=lambda: _ik_settings().fingerprint)
 
     @property
     def key(self) -> dict[str, Any]:
         """JSON form stored in every record: a run resumes only records of the same config."""
         return json.loads(json.dumps(asdict(self)))
+
+
+def _ik_settings():
+    from wb_ik import IkSettings
+
+    return IkSettings.from_yaml()
 
 
 def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned"):
@@ -228,6 +237,9 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     """
     from tqdm import tqdm
 
+    current = _ik_settings().fingerprint
+    if config.with_ik and config.ik != current:
+        raise ValueError(f"the run asks for the IK {config.ik}, but config/ik.yaml and this code are {current}")
     records_path = Path(records_path)
     records_path.parent.mkdir(parents=True, exist_ok=True)
     items = work_items(count, sets)
