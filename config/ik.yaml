@@ -31,6 +31,8 @@ swing:                       # effectors in flight tracking their spline (PD + f
 contact:                     # effectors in contact: J a + dJ v = -kd J v + kp * error (Baumgarte),
   kp: 2500.0                 # critically damped at 50 rad/s: stiff enough that the integration's
   kd: 100.0                  # O(dt^2) slip stays ~0.01 mm, and stable for dt up to 10 ms
+  projection_iterations: 1   # then the joints put the held effectors back on their anchors after each
+                             # step: with joints at their velocity limits a 10 ms step slips ~0.2 mm
 limits:
   position_margin: 0.005     # [rad] kept from each URDF position limit
   horizon: 0.05              # [s] accelerations must keep q in limits over this horizon too

@@ -141,6 +141,35 @@ def test_com_moved_between_the_feet_converges_and_the_feet_stay():
 
 
 # ----------------------------------------------------------------- reaching
+def test_held_feet_stay_on_their_anchors_through_a_fast_step():
+    # Joints at a few rad/s in the contacts' null space: the QP meets the contact constraints,
+    # but a 10 ms step at constant acceleration slips the feet by its O(dt^3) terms; the
+    # projection after the step puts them back.
+    robot = load_robot("talos")
+    sequence = feet_sequence()
+    slips = {}
+    for iterations in (0, 1):
+        settings = dataclasses.replace(IkSettings.from_yaml(), contact=dataclasses.replace(
+            IkSettings.from_yaml().contact, projection_iterations=iterations))
+        ik = WholeBodyIk(robot, settings)
+        q0 = ik.initial_configuration(sequence)
+        data = robot.model.createData()
+        pin.computeJointJacobians(robot.model, data, q0)
+        pin.updateFramePlacements(robot.model, data)
+        feet = [robot.frame_ids[n] for n in ("left_sole", "right_sole")]
+        jacobian = np.vstack([pin.getFrameJacobian(robot.model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in feet])
+        v0 = np.random.default_rng(3).uniform(-3.0, 3.0, robot.model.nv)
+        v0 -= np.linalg.pinv(jacobian) @ (jacobian @ v0)  # feet at rest
+        ik.reset(q0, v0)
+        before = effector_placements(robot, q0)
+        step = ik.step(0.0, static_state(robot.com(q0)), sequence, 0.01)
+        assert step.ok
+        after = effector_placements(robot, step.q)
+        slips[iterations] = max(np.linalg.norm(after[n].translation - before[n].translation)
+                                for n in ("left_sole", "right_sole"))
+    assert slips[0] > 5e-6 and slips[1] < slips[0] / 50
+
+
 def test_gripper_reaches_a_target_and_holds_it():
     robot = load_robot("talos")
     feet = feet_sequence().phases[0].contacts

@@ -38,15 +38,20 @@ class TaskGains:
 
 @dataclass(frozen=True)
 class ContactGains:
-    """Baumgarte stabilisation of the contact constraints.
+    """Baumgarte stabilisation of the contact constraints, and their projection
+    after each step.
 
     Attributes:
         kp: Gain on the drift from the anchored placement [1/s^2].
         kd: Gain on the effector velocity [1/s].
+        projection_iterations: Gauss-Newton iterations that move the joints after
+            each step so that every effector in contact is back on its anchored
+            placement, its velocity zero (0: none; Baumgarte alone).
     """
 
     kp: float = 2500.0
     kd: float = 100.0
+    projection_iterations: int = 1
 
 
 @dataclass(frozen=True)
@@ -220,8 +225,8 @@ class IkSettings:
             gains: TaskGains = getattr(self, name)
             if min(gains.weight, gains.kp, gains.kd) < 0:
                 raise ConfigError(source, name, "weight, kp and kd must be >= 0")
-        if min(self.contact.kp, self.contact.kd) < 0:
-            raise ConfigError(source, "contact", "kp and kd must be >= 0")
+        if min(self.contact.kp, self.contact.kd, self.contact.projection_iterations) < 0:
+            raise ConfigError(source, "contact", "kp, kd and projection_iterations must be >= 0")
         if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0:
             raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0")
         if self.limits.position_margin < 0 or self.limits.horizon <= 0 \
