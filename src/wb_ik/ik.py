@@ -37,8 +37,8 @@ ROOT_FRAME = "root_joint"
 """Frame of the free-flyer joint (the base)."""
 
 _PROJECTION_DAMPING = 1e-4
-"""Damping of the contact projection's least squares [m^2]."""
-
+"""Damping of the contact projection's least squares [m^2] (at 1e-8 a knee near
+straight turned the correction into drifts of up to 45 mm)."""
 
 
 @dataclass(frozen=True)
@@ -322,9 +322,9 @@ class WholeBodyIk:
 
     def _project_contacts(self, held: list[tuple[_Effector, pin.SE3]]) -> None:
         """Post-stabilisation of the contacts (Ascher et al. 1995): move the joints
-        of the integrated state back onto the anchored placements and cancel the
-        effectors' velocities, with the free flyer (so the base and the CoM) left
-        as integrated.
+        of the integrated state back onto the anchored placements, with the free
+        flyer (so the base and the CoM) left as integrated; the velocities are
+        not projected (doing so pushed joints past their velocity limits).
 
         The QP meets the contact constraints exactly, but at the acceleration
         level: a step at constant acceleration moves the effector by the

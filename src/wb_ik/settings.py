@@ -14,10 +14,11 @@ from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
-IK_REVISION = 1
+IK_REVISION = 2
 """Bumped by any change of the IK's code that changes its motions (a change
 of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
-records made with another revision are not reused."""
+records made with another revision are not reused. 2: contacts projected
+back onto their anchors after each step."""
 """The repository's ``config/ik.yaml``."""
 
 
