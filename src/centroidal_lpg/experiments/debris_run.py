@@ -142,6 +142,32 @@ class DebrisWorker:
             self._ik = WholeBodyIk(self.robot, IkSettings.from_yaml())
         return self._ik
 
+    def sequence(self, set_name: str, seed: int):
+        """The crossing of a set and seed (raises PlanError)."""
+        return debris_scenario(set_name, seed, self.config.timing, self.config.friction, self.config.stones).sequence
+
+    def track(self, sequence, solution, ik=None) -> dict[str, Any]:
+        """The IK fields of a record: ``solution`` tracked by ``ik`` (default this worker's)."""
+        # the consistency check accepted zero forces where the exact distribution is NaN: so does the IK
+        forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
+        trajectory = dataclasses.replace(solution.trajectory, contact_forces=forces)
+        start = time.perf_counter()
+        report = (ik or self.ik()).track(sequence, trajectory, dt=self.config.ik_dt).report
+        result: dict[str, Any] = {"ik_s": time.perf_counter() - start, "ik_message": report.message,
+                                  "ik_com_rms_m": report.com_rms_m, "ik_contact_drift_m": report.contact_drift_m,
+                                  "ik_touchdown_error_m": report.touchdown_error_m,
+                                  "ik_limit_violations": report.limit_violations}
+        kinds = [] if report.success else ik_failure_kinds(report.message)
+        # Issue 7's criterion: tracking within the IK's tolerances, no QP failure and
+        # no joint-limit violation; torques over the effort limits are counted apart.
+        result["ik_torque_over_limit"] = "ik_torque" in kinds
+        result["ik_torque_ratio_max"] = report.torque_ratio_max
+        result["ik_reasons"] = [kind for kind in kinds if kind != "ik_torque"]
+        result["ik_success"] = not result["ik_reasons"] and report.limit_violations == 0
+        if report.limit_violations and "ik_joint_limits" not in result["ik_reasons"]:
+            result["ik_reasons"].append("ik_joint_limits")
+        return result
+
     def run(self, set_name: str, seed: int) -> dict[str, Any]:
         """One scenario through every formulation; never raises."""
         from ..exceptions import PlanError
@@ -149,8 +175,7 @@ class DebrisWorker:
 
         record: dict[str, Any] = {"set": set_name, "seed": seed, "config": self.config.key, "results": {}}
         try:
-            sequence = debris_scenario(set_name, seed, self.config.timing, self.config.friction,
-                                       self.config.stones).sequence
+            sequence = self.sequence(set_name, seed)
         except PlanError as error:
             record["results"] = {f: {"reason": f"plan_{error.reason}"} for f in FORMULATIONS}
             return record
@@ -177,22 +202,7 @@ class DebrisWorker:
                     if not check.consistent:
                         result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
                 if result["ocp_success"] and self.config.with_ik:
-                    # the check accepted zero forces where the exact distribution is NaN: so does the IK
-                    forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
-                    trajectory = dataclasses.replace(solution.trajectory, contact_forces=forces)
-                    start = time.perf_counter()
-                    report = self.ik().track(sequence, trajectory, dt=self.config.ik_dt).report
-                    result.update(ik_s=time.perf_counter() - start, ik_message=report.message,
-                                  ik_com_rms_m=report.com_rms_m, ik_limit_violations=report.limit_violations)
-                    kinds = [] if report.success else ik_failure_kinds(report.message)
-                    # Issue 7's criterion: tracking within the IK's tolerances, no QP failure and
-                    # no joint-limit violation; torques over the effort limits are counted apart.
-                    result["ik_torque_over_limit"] = "ik_torque" in kinds
-                    result["ik_torque_ratio_max"] = report.torque_ratio_max
-                    result["ik_reasons"] = [kind for kind in kinds if kind != "ik_torque"]
-                    result["ik_success"] = not result["ik_reasons"] and report.limit_violations == 0
-                    if report.limit_violations and "ik_joint_limits" not in result["ik_reasons"]:
-                        result["ik_reasons"].append("ik_joint_limits")
+                    result.update(self.track(sequence, solution))
             except PlanError as error:
                 result["reason"] = error.reason
             except Exception as error:  # a scenario must never stop the benchmark

@@ -1,0 +1,128 @@
+"""The whole-body IK on the debris runs it failed (issue 7), against a seeded
+sample of those it tracked: does an IK change fix failures without new ones?
+
+    python tests/benchmarks/bench_debris_ik.py [--sample 30] [--workers 2]
+
+The runs come from the committed Table II records
+(``tests/benchmarks/results/paper/debris_records.jsonl``): every OCP success
+whose IK failed, and ``--sample`` of the IK successes drawn with a fixed
+seed. Each run's OCP is solved again as the debris benchmark solves it, and
+tracked by every IK variant of ``VARIANTS`` (``config/ik.yaml`` with
+overrides). Prints one table per variant and writes
+``tests/benchmarks/results/debris_ik.json``.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+from multiprocessing import get_context  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from centroidal_lpg.experiments.debris_run import (DebrisConfig, DebrisWorker, intervals_for,  # noqa: E402
+                                                   read_records)
+from wb_ik import IkSettings, WholeBodyIk  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+RECORDS = RESULTS / "paper" / "debris_records.jsonl"
+SAMPLE_SEED = 12345
+
+
+def variants() -> dict[str, IkSettings]:
+    """The IK variants compared: without the contact projection (IK revision 1) and as configured."""
+    configured = IkSettings.from_yaml()
+    unprojected = dataclasses.replace(configured, contact=dataclasses.replace(configured.contact,
+                                                                              projection_iterations=0))
+    return {"no contact projection (revision 1)": unprojected, "config/ik.yaml": configured}
+
+
+def chosen_runs(records: list[dict], sample: int) -> list[dict]:
+    """Every recorded IK failure of an OCP success, and ``sample`` seeded IK successes."""
+    failed, tracked = [], []
+    for record in records:
+        for formulation, result in record["results"].items():
+            if result.get("ocp_success"):
+                run = {"set": record["set"], "seed": record["seed"], "formulation": formulation,
+                       "recorded_com_rms_m": result["ik_com_rms_m"], "recorded_ik_success": result["ik_success"]}
+                (tracked if result["ik_success"] else failed).append(run)
+    picked = np.random.default_rng(SAMPLE_SEED).choice(len(tracked), size=min(sample, len(tracked)), replace=False)
+    return failed + [tracked[i] for i in sorted(picked)]
+
+
+_WORKER: DebrisWorker | None = None
+_IKS: dict[str, WholeBodyIk] = {}
+
+
+def _init() -> None:
+    global _WORKER
+    _WORKER = DebrisWorker(DebrisConfig())
+    _IKS.update({name: WholeBodyIk(_WORKER.robot, settings) for name, settings in variants().items()})
+
+
+def _track(run: dict) -> dict:
+    """The run's OCP solved again, then tracked by every variant."""
+    worker = _WORKER
+    sequence = worker.sequence(run["set"], run["seed"])
+    intervals = intervals_for(sequence.duration, len(sequence.phases), worker.config.intervals_per_second)
+    solution = worker.ocp(run["formulation"], intervals).solve(sequence)
+    results = {name: worker.track(sequence, solution, ik) for name, ik in _IKS.items()}
+    return {**run, "ocp_converged": bool(solution.converged), "variants": results}
+
+
+def summary(rows: list[dict], name: str) -> dict:
+    """Pass counts and worst tracking of one variant over the failing and the sample runs."""
+    out = {}
+    for group, was_tracked in (("recorded_failures", False), ("recorded_successes", True)):
+        results = [row["variants"][name] for row in rows if row["recorded_ik_success"] is was_tracked]
+        if not results:
+            continue
+        out[group] = {
+            "runs": len(results), "ik_success": sum(r["ik_success"] for r in results),
+            "com_rms_max_m": max(r["ik_com_rms_m"] for r in results),
+            "com_rms_mean_m": float(np.mean([r["ik_com_rms_m"] for r in results])),
+            "contact_drift_max_m": max(r["ik_contact_drift_m"] for r in results),
+            "touchdown_error_max_m": max(r["ik_touchdown_error_m"] for r in results),
+            "limit_violations": sum(r["ik_limit_violations"] for r in results),
+            "torque_ratio_median": float(np.median([r["ik_torque_ratio_max"] for r in results])),
+            "ik_s_median": float(np.median([r["ik_s"] for r in results])),
+            "still_failing": [f"{row['set']} {row['seed']} {row['formulation']}: {', '.join(row['variants'][name]['ik_reasons'])}"
+                              for row in rows if row["recorded_ik_success"] is was_tracked
+                              and not row["variants"][name]["ik_success"]]}
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sample", type=int, default=30, help="recorded IK successes re-tracked")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    runs = chosen_runs(read_records(RECORDS), args.sample)
+    with get_context("spawn").Pool(args.workers, _init) as pool:
+        rows = list(tqdm(pool.imap(_track, runs), total=len(runs), desc="debris IK", unit="run"))
+    result = {"records": str(RECORDS.relative_to(RESULTS.parent.parent.parent)), "sample_seed": SAMPLE_SEED,
+              "ik_fingerprints": {name: settings.fingerprint for name, settings in variants().items()},
+              "summary": {name: summary(rows, name) for name in variants()}, "runs": rows}
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "debris_ik.json").write_text(json.dumps(result, indent=2))
+    for name, groups in result["summary"].items():
+        print(f"\n{name} ({result['ik_fingerprints'][name]})")
+        for group, s in groups.items():
+            print(f"  {group:19} {s['ik_success']:3d} / {s['runs']:3d} pass; CoM RMS max {s['com_rms_max_m'] * 1e3:5.1f} mm, "
+                  f"mean {s['com_rms_mean_m'] * 1e3:4.2f} mm; drift max {s['contact_drift_max_m'] * 1e3:4.2f} mm; "
+                  f"touch-down max {s['touchdown_error_max_m'] * 1e3:4.1f} mm; limit violations {s['limit_violations']}; "
+                  f"torque ratio median {s['torque_ratio_median']:.1f}; IK {s['ik_s_median']:.2f} s")
+            for failing in s["still_failing"]:
+                print(f"      failing: {failing}")
+    print(f"wrote {RESULTS / 'debris_ik.json'}")
+
+
+if __name__ == "__main__":
+    main()
