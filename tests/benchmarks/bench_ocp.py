@@ -12,6 +12,7 @@ import copy
 import json
 import os
 import platform
+import resource
 import time
 from pathlib import Path
 
@@ -158,6 +159,7 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
     mpc = RecedingHorizon(robot, OcpSettings(control="wrench", compiled=compiled), horizon_s)
     probe = MachineProbe()
     times, replays, probes, iterations, fallbacks, replay_mismatches = [], [], [], [], 0, 0
+    slow: list[tuple[float, float, int, int]] = []  # ticks over 10 ms: wall, thread CPU [s], faults, preemptions
     parts = {"parameters_s": [], "solver_s": [], "trajectory_s": []}
     ticks = np.arange(0.0, sequence.duration + 1e-9, tick_s)
     steal_start, wall_start = steal_seconds(), time.perf_counter()
@@ -167,7 +169,13 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
         for t in tqdm(ticks[1:], desc=f"receding horizon ({'compiled' if compiled else 'interpreted'}, "
                                       f"walk {walk + 1}/{walks})"):
             twin = copy.copy(mpc)  # shares the OCP; step() rebinds, never mutates, the warm start
+            usage_start = resource.getrusage(resource.RUSAGE_THREAD)
             result = mpc.step(float(t))
+            usage_end = resource.getrusage(resource.RUSAGE_THREAD)
+            if result.solve_time_s > 10e-3:
+                slow.append((result.solve_time_s, usage_end.ru_utime + usage_end.ru_stime
+                             - usage_start.ru_utime - usage_start.ru_stime,
+                             usage_end.ru_majflt - usage_start.ru_majflt, usage_end.ru_nivcsw - usage_start.ru_nivcsw))
             replay = twin.step(float(t))
             probes.append(probe())
             times.append(result.solve_time_s)
@@ -187,6 +195,12 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
             "solver_own": {**percentiles_ms(replays), "iteration_mismatches": int(replay_mismatches)},
             # the same machine, same minutes: a fixed workload of about a tick's median
             "machine_probe": {"workload_s": probe.target_s, **percentiles_ms(probes)},
+            # where the ticks over 10 ms spent their time: the thread's own CPU time (a stall of
+            # the virtual CPU is counted in it), major page faults and involuntary context switches
+            "slow_ticks": {"count": len(slow),
+                           "cpu_share_median": float(np.median([cpu / wall for wall, cpu, *_ in slow])) if slow else None,
+                           "major_faults": int(sum(s[2] for s in slow)),
+                           "involuntary_switches": int(sum(s[3] for s in slow))},
             "parts_median_s": {name: float(np.median(values)) for name, values in parts.items()},
             "parts_p99_s": {name: float(np.percentile(values, 99)) for name, values in parts.items()},
             # share of the machine's CPU time taken by the hypervisor during the run
@@ -267,6 +281,10 @@ def print_horizon(h: dict) -> None:
     print(f"  solver's own (best of 2): {line(h['solver_own'])}"
           f" ({h['solver_own']['iteration_mismatches']} ticks with other iterations)")
     print(f"  machine probe ({h['machine_probe']['workload_s'] * 1e3:.0f} ms of fixed work): {line(h['machine_probe'])}")
+    slow = h["slow_ticks"]
+    if slow["count"]:
+        print(f"  ticks over 10 ms: {slow['count']}, thread CPU time / wall median {slow['cpu_share_median']:.2f}, "
+              f"{slow['major_faults']} major page faults, {slow['involuntary_switches']} involuntary context switches")
     print("  median parts: " + ", ".join(f"{name[:-2]} {value * 1e3:.2f} ms"
                                           for name, value in h["parts_median_s"].items()))
 
