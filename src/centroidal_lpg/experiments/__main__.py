@@ -84,7 +84,14 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
     from .report import table2_markdown
 
     config = _debris_config(args)
-    records = [r for r in matching(records, config) if r["seed"] < requested]
+    made = [r for r in matching(records, config) if r["seed"] < requested]
+    if records and not made:
+        # e.g. records of another IK revision: keep the debris.json they gave, say why
+        theirs = sorted({str(r.get("config", {}).get("ik")) for r in records})
+        raise SystemExit(f"none of the {len(records)} records in {out / 'debris_records.jsonl'} was made with "
+                         f"this code's debris config (IK {config.ik}; theirs: IK {', '.join(theirs)}); "
+                         f"{_debris_json(args, out)} is left as it is: run table2 to make them")
+    records = made
     summary = summarize(records, requested)
     per_set = {s: summary[s]["CWC"]["n"] for s in ("simple", "difficult")}
     spent = [sum(r.get("solve_s", 0.0) + r.get("ik_s", 0.0) for r in record["results"].values())
