@@ -39,6 +39,8 @@ ROOT_FRAME = "root_joint"
 _PROJECTION_DAMPING = 1e-4
 """Damping of the contact projection's least squares [m^2] (at 1e-8 a knee near
 straight turned the correction into drifts of up to 45 mm)."""
+_PROJECTION_TOLERANCE = 1e-6
+"""Contact error [m, rad] below which the projection leaves the state alone."""
 
 
 @dataclass(frozen=True)
@@ -341,22 +343,28 @@ class WholeBodyIk:
         jacobian = np.empty((rows, model.nv))
         error = np.empty(rows)
         correction = np.zeros(model.nv)
+        pin.framesForwardKinematics(model, data, self.q)
         for _ in range(iterations):
-            pin.computeJointJacobians(model, data, self.q)
-            pin.updateFramePlacements(model, data)
             row = 0
             for effector, anchor in held:
                 dim = effector.dim
                 error[row:row + dim] = placement_error(anchor.translation, anchor.rotation,
                                                        data.oMf[effector.frame_id])[:dim]
-                jacobian[row:row + dim] = pin.getFrameJacobian(model, data, effector.frame_id,
-                                                               LOCAL_WORLD_ALIGNED)[:dim]
                 row += dim
+            if np.abs(error).max() < _PROJECTION_TOLERANCE:
+                break  # within tolerance (most steps): no Jacobian, no solve
+            pin.computeJointJacobians(model, data, self.q)
+            row = 0
+            for effector, _ in held:
+                jacobian[row:row + effector.dim] = pin.getFrameJacobian(model, data, effector.frame_id,
+                                                                        LOCAL_WORLD_ALIGNED)[:effector.dim]
+                row += effector.dim
             joints = jacobian[:, 6:]
             # damped: a leg at its straight-knee singularity keeps the error it cannot remove
             gram = joints @ joints.T + _PROJECTION_DAMPING * np.eye(rows)
             correction[6:] = joints.T @ np.linalg.solve(gram, error)
             self.q = pin.integrate(model, self.q, correction)
+            pin.framesForwardKinematics(model, data, self.q)
         limited = self.limits.q_index >= 0
         index = self.limits.q_index[limited]
         self.q[index] = np.clip(self.q[index], self.limits.lower[limited], self.limits.upper[limited])
