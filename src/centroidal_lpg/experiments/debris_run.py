@@ -18,11 +18,17 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
 from .debris import RANGES, DebrisTiming, debris_scenario
+
+if TYPE_CHECKING:
+    from wb_ik import IkSettings, WholeBodyIk
+
+    from ..contacts import ContactSequence
+    from ..ocp import OcpSolution
 
 FORMULATIONS = ("FWC", "CWC", "LWC")
 LINEAR_CONE_ROWS = 320
@@ -82,7 +88,7 @@ class DebrisConfig:
         return json.loads(json.dumps(asdict(self)))
 
 
-def _ik_settings():
+def _ik_settings() -> "IkSettings":
     from wb_ik import IkSettings
 
     return IkSettings.from_yaml()
@@ -142,11 +148,12 @@ class DebrisWorker:
             self._ik = WholeBodyIk(self.robot, IkSettings.from_yaml())
         return self._ik
 
-    def sequence(self, set_name: str, seed: int):
+    def sequence(self, set_name: str, seed: int) -> "ContactSequence":
         """The crossing of a set and seed (raises PlanError)."""
         return debris_scenario(set_name, seed, self.config.timing, self.config.friction, self.config.stones).sequence
 
-    def track(self, sequence, solution, ik=None) -> dict[str, Any]:
+    def track(self, sequence: "ContactSequence", solution: "OcpSolution",
+              ik: "WholeBodyIk | None" = None) -> dict[str, Any]:
         """The IK fields of a record: ``solution`` tracked by ``ik`` (default this worker's)."""
         # the consistency check accepted zero forces where the exact distribution is NaN: so does the IK
         forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
