@@ -196,12 +196,13 @@ class CentroidalOcp:
         self.stage_state_size = STATE_SIZE + 6 + self.durations + self.keep_total
         self.control_size = self.force_size + 6 + self.durations
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
-        self._cone_cache: dict[object, tuple] = {}
+        # per phase (cones: never cleared, a tuned one costs ~80 ms), per phase and window reference, ...
+        self._cone_cache = _IdentityCache(capacity=None)
         self._exact_cones: dict[bytes, object] = {}
-        self._node_parameter_cache: dict[tuple[int, bytes], tuple[object, np.ndarray]] = {}
-        self._interval_columns: dict[tuple[int, bytes], tuple[ContactPhase, np.ndarray]] = {}
-        self._node_columns: dict[tuple[tuple[int, ...], bytes], tuple[tuple[ContactPhase, ...], tuple]] = {}
-        self._node_contacts_cache: dict[tuple[int, ...], tuple[tuple[ContactPhase, ...], _NodeContacts | None]] = {}
+        self._node_parameter_cache = _IdentityCache()
+        self._interval_columns = _IdentityCache()
+        self._node_columns = _IdentityCache()
+        self._node_contacts_cache = _IdentityCache(capacity=1024)
         build_start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - build_start
@@ -530,21 +531,19 @@ class CentroidalOcp:
     # ------------------------------------------------------------------ parameters
     def _phase_cone(self, phase: ContactPhase):
         """Quadratic CWC of a phase about its own mean contact point (cached)."""
-        key = id(phase)
-        cached = self._cone_cache.get(key)
-        if cached is None or cached[0] is not phase:
-            from ..cwc import PAPER_ALPHA, ExactCwc, build_quadratic_cwc, tune_alpha
+        cached = self._cone_cache.get((phase,), b"quadratic")
+        if cached is not _IdentityCache.MISSING:
+            return cached
+        from ..cwc import PAPER_ALPHA, ExactCwc, build_quadratic_cwc, tune_alpha
 
-            points, normals, mus = self._phase_points(phase)
-            tuned = self.settings.cwc_alpha == TUNED_ALPHA
-            cone = build_quadratic_cwc(points, normals, mus, alpha=PAPER_ALPHA if tuned else self.settings.cwc_alpha,
-                                       reference_point=self.reference_point(phase))
-            if tuned:
-                exact = ExactCwc.from_arrays(points, normals, mus, reference_point=self.reference_point(phase))
-                cone = replace(cone, alpha=tune_alpha(cone, exact).alpha)
-            cached = (phase, cone)
-            self._cone_cache[key] = cached
-        return cached[1]
+        points, normals, mus = self._phase_points(phase)
+        tuned = self.settings.cwc_alpha == TUNED_ALPHA
+        cone = build_quadratic_cwc(points, normals, mus, alpha=PAPER_ALPHA if tuned else self.settings.cwc_alpha,
+                                   reference_point=self.reference_point(phase))
+        if tuned:
+            exact = ExactCwc.from_arrays(points, normals, mus, reference_point=self.reference_point(phase))
+            cone = replace(cone, alpha=tune_alpha(cone, exact).alpha)
+        return self._cone_cache.put((phase,), b"quadratic", cone)
 
     def _phase_points(self, phase: ContactPhase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         points, normals, mus = [], [], []
@@ -604,10 +603,10 @@ class CentroidalOcp:
         """An interval's parameters but its duration: reference point, then per
         effector its activity, position and rotation (cached: a phase's
         intervals, in every window that shares its reference, have the same)."""
-        key = (id(phase), reference.tobytes())
-        cached = self._interval_columns.get(key)
-        if cached is not None and cached[0] is phase:
-            return cached[1]
+        key = reference.tobytes()
+        cached = self._interval_columns.get((phase,), key)
+        if cached is not _IdentityCache.MISSING:
+            return cached
         column = np.zeros(self.interval_parameter_size)
         column[1:4] = reference
         for index, slot in enumerate(self.slots):
@@ -618,32 +617,27 @@ class CentroidalOcp:
             if patch is not None:
                 column[base] = 1.0
                 column[base + 1:base + 4] = patch.position_world
-        if len(self._interval_columns) > 4096:
-            self._interval_columns.clear()
-        self._interval_columns[key] = (phase, column)
-        return column
+        return self._interval_columns.put((phase,), key, column)
 
     def _node_column(self, neighbours: tuple[ContactPhase, ...], reference: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A node's parameters and the bounds of its contact rows, from the
         phases on either side of it (cached, like the intervals')."""
-        key = (tuple(id(phase) for phase in neighbours), reference.tobytes())
-        cached = self._node_columns.get(key)
-        if cached is not None and all(a is b for a, b in zip(cached[0], neighbours)):
-            return cached[1]
+        key = reference.tobytes()
+        cached = self._node_columns.get(neighbours, key)
+        if cached is not _IdentityCache.MISSING:
+            return cached
         column = np.zeros((self.node_parameter_size, 1))
         rows = np.arange(self.contact_constraint_size)
         lower, upper = np.zeros(len(rows)), np.zeros(len(rows))
         if self.settings.control == "forces":
-            self._force_node(0, list(neighbours), reference, rows, column, lower, upper)
+            fill = self._force_node
         elif self.settings.wrench_cone == "linear":
-            self._linear_wrench_node(0, list(neighbours), reference, rows, column, lower, upper)
+            fill = self._linear_wrench_node
         else:
-            self._wrench_node(0, list(neighbours), reference, rows, column, lower, upper)
-        if len(self._node_columns) > 4096:
-            self._node_columns.clear()
-        self._node_columns[key] = (neighbours, (column[:, 0], lower, upper))
-        return column[:, 0], lower, upper
+            fill = self._wrench_node
+        fill(0, list(neighbours), reference, rows, column, lower, upper)
+        return self._node_columns.put(neighbours, key, (column[:, 0], lower, upper))
 
     def pieces(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
         """Phase index of each interval, or -1 on the at-rest tail after the
@@ -734,15 +728,14 @@ class CentroidalOcp:
 
     def _phase_linear_cone(self, phase: ContactPhase):
         """Linear CWC of a phase by double description (cached)."""
-        key = ("linear", id(phase))
-        cached = self._cone_cache.get(key)
-        if cached is None or cached[0] is not phase:
-            from ..cwc import linear_cwc
+        cached = self._cone_cache.get((phase,), b"linear")
+        if cached is not _IdentityCache.MISSING:
+            return cached
+        from ..cwc import linear_cwc
 
-            points, normals, mus = self._phase_points(phase)
-            cached = (phase, linear_cwc(points, normals, mus, reference_point=self.reference_point(phase)))
-            self._cone_cache[key] = cached
-        return cached[1]
+        points, normals, mus = self._phase_points(phase)
+        return self._cone_cache.put((phase,), b"linear",
+                                    linear_cwc(points, normals, mus, reference_point=self.reference_point(phase)))
 
     def _cone_node_parameters(self, cone, node_reference: np.ndarray) -> np.ndarray:
         """(D, M) of ``alpha D.w - ||M w|| >= 0`` for the wrench about ``node_reference``.
@@ -751,19 +744,15 @@ class CentroidalOcp:
         about r_n has torque tau_c = tau_n + (r_n - r_c) x f, a linear map T.
         Cached: a window's reference is its first phase's, the same for many ticks.
         """
-        key = (id(cone), node_reference.tobytes())
-        cached = self._node_parameter_cache.get(key)
-        if cached is not None and cached[0] is cone:
-            return cached[1]
+        key = node_reference.tobytes()
+        cached = self._node_parameter_cache.get((cone,), key)
+        if cached is not _IdentityCache.MISSING:
+            return cached
         B6, d6, Q6 = cone.padded()
         transfer = _wrench_transfer(node_reference - cone.reference_point)
         direction = cone.alpha * (transfer.T @ B6 @ d6)
         shape = Q6 @ B6.T @ transfer
-        parameters = np.concatenate([direction, shape.reshape(-1, order="F")])
-        if len(self._node_parameter_cache) > 4096:
-            self._node_parameter_cache.clear()
-        self._node_parameter_cache[key] = (cone, parameters)
-        return parameters
+        return self._node_parameter_cache.put((cone,), key, np.concatenate([direction, shape.reshape(-1, order="F")]))
 
     @staticmethod
     def _null_rows(cone) -> np.ndarray:
@@ -1013,10 +1002,9 @@ class CentroidalOcp:
     def _phases_contacts(self, phases: tuple[ContactPhase, ...]) -> _NodeContacts | None:
         """The exact cone of the contacts in every one of ``phases`` (None: no contact), cached per
         tuple of phases: the nodes of a phase, and of successive windows, share it."""
-        key = tuple(id(phase) for phase in phases)
-        cached = self._node_contacts_cache.get(key)
-        if cached is not None and all(a is b for a, b in zip(cached[0], phases)):
-            return cached[1]
+        cached = self._node_contacts_cache.get(phases)
+        if cached is not _IdentityCache.MISSING:
+            return cached
         from ..cwc import ExactCwc
 
         points = self._contact_points(phases)
@@ -1037,10 +1025,34 @@ class CentroidalOcp:
                                                                    reference_point=stacked.mean(axis=0))
             contacts = _NodeContacts(self._exact_cones[cone_key],
                                      tuple((name, len(pts)) for name, pts in points.items()))
-        if len(self._node_contacts_cache) > 1024:
-            self._node_contacts_cache.clear()
-        self._node_contacts_cache[key] = (phases, contacts)
-        return contacts
+        return self._node_contacts_cache.put(phases, b"", contacts)
+
+
+class _IdentityCache:
+    """Values keyed by objects' identities (and optional bytes). An id can be
+    reused once its object is gone, so an entry keeps its objects and a hit
+    must be the same objects. Cleared when it would hold more than
+    ``capacity`` entries (None: never)."""
+
+    MISSING = object()
+
+    def __init__(self, capacity: int | None = 4096) -> None:
+        self.capacity = capacity
+        self._entries: dict[tuple, tuple[tuple, object]] = {}
+
+    def get(self, objects: tuple, extra: bytes = b"") -> object:
+        """The value stored for ``objects`` and ``extra``, or ``MISSING``."""
+        entry = self._entries.get((tuple(map(id, objects)), extra))
+        if entry is not None and all(a is b for a, b in zip(entry[0], objects)):
+            return entry[1]
+        return self.MISSING
+
+    def put(self, objects: tuple, extra: bytes, value: object) -> object:
+        """Store and return ``value``."""
+        if self.capacity is not None and len(self._entries) >= self.capacity:
+            self._entries.clear()
+        self._entries[(tuple(map(id, objects)), extra)] = (objects, value)
+        return value
 
 
 @dataclass(frozen=True)
