@@ -343,8 +343,8 @@ class WholeBodyIk:
         jacobian = np.empty((rows, model.nv))
         error = np.empty(rows)
         correction = np.zeros(model.nv)
-        pin.framesForwardKinematics(model, data, self.q)
         for _ in range(iterations):
+            pin.framesForwardKinematics(model, data, self.q)
             row = 0
             for effector, anchor in held:
                 dim = effector.dim
@@ -364,7 +364,6 @@ class WholeBodyIk:
             gram = joints @ joints.T + _PROJECTION_DAMPING * np.eye(rows)
             correction[6:] = joints.T @ np.linalg.solve(gram, error)
             self.q = pin.integrate(model, self.q, correction)
-            pin.framesForwardKinematics(model, data, self.q)
         limited = self.limits.q_index >= 0
         index = self.limits.q_index[limited]
         self.q[index] = np.clip(self.q[index], self.limits.lower[limited], self.limits.upper[limited])

@@ -14,12 +14,12 @@ from centroidal_lpg.exceptions import ConfigError
 from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
+"""The repository's ``config/ik.yaml``."""
 IK_REVISION = 2
 """Bumped by any change of the IK's code that changes its motions (a change
 of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
 records made with another revision are not reused. 2: contacts projected
 back onto their anchors after each step."""
-"""The repository's ``config/ik.yaml``."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class ContactGains:
         kd: Gain on the effector velocity [1/s].
         projection_iterations: Gauss-Newton iterations that move the joints after
             each step so that every effector in contact is back on its anchored
-            placement, its velocity zero (0: none; Baumgarte alone).
+            placement; velocities are left as integrated (0: none; Baumgarte alone).
     """
 
     kp: float = 2500.0

@@ -137,8 +137,8 @@ class MachineProbe:
         return self._timed(self.repeats)
 
 
-def percentiles_ms(values: list[float]) -> dict:
-    """Median, p90, p99 and max [s] and the count over 10 ms of a list of times [s]."""
+def time_percentiles(values: list[float]) -> dict:
+    """Median, p90, p99 and max [s] of a list of times [s], and how many are over 10 ms."""
     array = np.asarray(values)
     return {"median_s": float(np.median(array)), "p90_s": float(np.percentile(array, 90)),
             "p99_s": float(np.percentile(array, 99)), "max_s": float(np.max(array)),
@@ -190,11 +190,11 @@ def horizon(robot, horizon_s: float, tick_s: float, compiled: bool = True, walks
     steal_end = steal_seconds()
     iteration_array = np.asarray(iterations)
     return {"horizon_s": horizon_s, "compiled": compiled, "intervals": mpc.ocp.intervals, "tick_s": tick_s,
-            "walks": walks, "ticks": len(times), **percentiles_ms(times),
+            "walks": walks, "ticks": len(times), **time_percentiles(times),
             # the solver's own time per tick: the faster of two identical solves
-            "solver_own": {**percentiles_ms(replays), "iteration_mismatches": int(replay_mismatches)},
+            "solver_own": {**time_percentiles(replays), "iteration_mismatches": int(replay_mismatches)},
             # the same machine, same minutes: a fixed workload of about a tick's median
-            "machine_probe": {"workload_s": probe.target_s, **percentiles_ms(probes)},
+            "machine_probe": {"workload_s": probe.target_s, **time_percentiles(probes)},
             # where the ticks over 10 ms spent their time: the thread's own CPU time (a stall of
             # the virtual CPU is counted in it), major page faults and involuntary context switches
             "slow_ticks": {"count": len(slow),
