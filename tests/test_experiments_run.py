@@ -12,7 +12,8 @@ from centroidal_lpg.cwc import ExactCwc
 from centroidal_lpg.experiments.consistency import check_consistency
 from centroidal_lpg.experiments.debris import DebrisTiming, debris_scenario
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, formulation_settings, intervals_for,
-                                                   matching, read_records, run_debris, summarize)
+                                                   load_trajectory, matching, read_records, run_debris, solution_name,
+                                                   summarize)
 from wb_ik import IkSettings
 from wb_ik.settings import TaskGains
 
@@ -43,6 +44,24 @@ def test_two_scenario_debris_run_produces_the_schema(tmp_path):
     # A second call resumes: nothing left to do, same records.
     again = run_debris(1, records_path, SHORT, workers=1, progress=False)
     assert len(records_path.read_text().splitlines()) == 2 and len(again) == 2
+    # Records of another IK are tracked again from the stored solutions, not solved again.
+    stored = sorted((tmp_path / "debris_solutions").glob("*.npz"))
+    successes = [(r, f) for r in records for f, result in r["results"].items() if result["ocp_success"]]
+    assert successes and len(stored) == len(successes)
+    older = [{**r, "config": {**r["config"], "ik": "r0-000000000000"}} for r in records]
+    records_path.write_text("".join(json.dumps(r) + "\n" for r in older))
+    retracked = {(r["set"], r["seed"]): r for r in run_debris(1, records_path, SHORT, workers=1, progress=False)}
+    assert len(records_path.read_text().splitlines()) == 4
+    for record in records:
+        for formulation, result in record["results"].items():
+            new = retracked[(record["set"], record["seed"])]["results"][formulation]
+            assert new["solve_s"] == result["solve_s"]  # the OCP part is the record's, not a new solve
+            assert new["ik_success"] == result["ik_success"]
+            if result["ocp_success"]:  # the same IK on the same plan: the same motion
+                assert new["ik_com_rms_m"] == pytest.approx(result["ik_com_rms_m"], rel=1e-9, abs=1e-12)
+    record, formulation = successes[0]
+    trajectory = load_trajectory(tmp_path / "debris_solutions" / solution_name(record["set"], record["seed"], formulation))
+    assert trajectory.com.shape[1] == 3 and np.isfinite(trajectory.com).all() and trajectory.contact_forces
 
 
 @pytest.mark.slow

@@ -7,8 +7,10 @@ The runs come from the committed Table II records
 (``tests/benchmarks/results/paper/debris_records.jsonl``): every OCP success
 whose IK failed, and ``--sample`` of the IK successes drawn with a fixed
 seed. Each run's OCP is solved again as the debris benchmark solves it, and
-tracked by every IK variant of ``VARIANTS`` (``config/ik.yaml`` with
-overrides). Prints one table per variant and writes
+tracked by every IK variant of ``variants()`` (``config/ik.yaml`` with
+overrides). Each plan is also measured for what it asks of the legs (the
+lowest CoM height above the stance sole, the largest angular momentum).
+Prints one table per variant and writes
 ``tests/benchmarks/results/debris_ik.json``.
 """
 
@@ -73,8 +75,23 @@ def _track(run: dict) -> dict:
     sequence = worker.sequence(run["set"], run["seed"])
     intervals = intervals_for(sequence.duration, len(sequence.phases), worker.config.intervals_per_second)
     solution = worker.ocp(run["formulation"], intervals).solve(sequence)
-    results = {name: worker.track(sequence, solution, ik) for name, ik in _IKS.items()}
-    return {**run, "ocp_converged": bool(solution.converged), "variants": results}
+    results = {name: worker.track(sequence, solution.trajectory, ik) for name, ik in _IKS.items()}
+    return {**run, "ocp_converged": bool(solution.converged), **plan_kinematics(sequence, solution.trajectory),
+            "variants": results}
+
+
+def plan_kinematics(sequence, trajectory, step_s: float = 0.02) -> dict:
+    """What in a centroidal plan asks the most of the legs: the lowest CoM
+    height above the stance sole in single support (in the sole's frame) [m],
+    and the largest angular momentum component [kg m^2/s]."""
+    lowest = np.inf
+    for time_s in np.arange(trajectory.times[0], trajectory.times[-1], step_s):
+        contacts = sequence.phase_at(float(time_s)).contacts
+        if len(contacts) == 1:
+            sole = contacts[0]
+            com_in_sole = np.asarray(sole.rotation_world).T @ (trajectory.state_at(float(time_s)).com - sole.position_world)
+            lowest = min(lowest, float(com_in_sole[2]))
+    return {"stance_com_height_min_m": lowest, "angular_momentum_max": float(np.abs(trajectory.angular_momentum).max())}
 
 
 def summary(rows: list[dict], name: str) -> dict:
@@ -84,8 +101,11 @@ def summary(rows: list[dict], name: str) -> dict:
         results = [row["variants"][name] for row in rows if row["recorded_ik_success"] is was_tracked]
         if not results:
             continue
+        plans = [row for row in rows if row["recorded_ik_success"] is was_tracked]
         out[group] = {
             "runs": len(results), "ik_success": sum(r["ik_success"] for r in results),
+            "stance_com_height_min_median_m": float(np.median([row["stance_com_height_min_m"] for row in plans])),
+            "angular_momentum_max_median": float(np.median([row["angular_momentum_max"] for row in plans])),
             "com_rms_max_m": max(r["ik_com_rms_m"] for r in results),
             "com_rms_mean_m": float(np.mean([r["ik_com_rms_m"] for r in results])),
             "contact_drift_max_m": max(r["ik_contact_drift_m"] for r in results),
@@ -119,6 +139,8 @@ def main() -> None:
                   f"mean {s['com_rms_mean_m'] * 1e3:4.2f} mm; drift max {s['contact_drift_max_m'] * 1e3:4.2f} mm; "
                   f"touch-down max {s['touchdown_error_max_m'] * 1e3:4.1f} mm; limit violations {s['limit_violations']}; "
                   f"torque ratio median {s['torque_ratio_median']:.1f}; IK {s['ik_s_median']:.2f} s")
+            print(f"  {'':19} plans: lowest CoM over the stance sole, median {s['stance_com_height_min_median_m']:.3f} m; "
+                  f"largest |L|, median {s['angular_momentum_max_median']:.0f} kg m^2/s")
             for failing in s["still_failing"]:
                 print(f"      failing: {failing}")
     print(f"wrote {RESULTS / 'debris_ik.json'}")

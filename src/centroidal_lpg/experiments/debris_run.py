@@ -5,7 +5,9 @@ forces in Lorentz cones; CWC: the quadratic centroidal wrench cone; LWC:
 the double-description linear cone); each converged, dynamically consistent
 solution is then tracked by the whole-body IK. Records are appended to a
 JSON-lines file as they finish, so an interrupted run keeps its results and
-:func:`summarize` can aggregate any prefix of them.
+:func:`summarize` can aggregate any prefix of them. The centroidal solutions
+are stored beside the records (one ``.npz`` each), so that a run with another
+IK tracks them again instead of solving every OCP anew (:func:`run_debris`).
 """
 
 from __future__ import annotations
@@ -24,11 +26,12 @@ import numpy as np
 
 from .debris import RANGES, DebrisTiming, debris_scenario
 
+from ..trajectory import CentroidalTrajectory
+
 if TYPE_CHECKING:
     from wb_ik import IkSettings, WholeBodyIk
 
     from ..contacts import ContactSequence
-    from ..ocp import OcpSolution
 
 FORMULATIONS = ("FWC", "CWC", "LWC")
 LINEAR_CONE_ROWS = 320
@@ -122,10 +125,11 @@ def ik_failure_kinds(message: str) -> list[str]:
 class DebrisWorker:
     """Builds the OCPs and the IK once, then runs scenarios (one process each)."""
 
-    def __init__(self, config: DebrisConfig) -> None:
+    def __init__(self, config: DebrisConfig, solutions: Path | None = None) -> None:
         from ..robot import load_robot
 
         self.config = config
+        self.solutions = solutions
         self.robot = load_robot("talos")
         self._ocps: dict[tuple[str, int], Any] = {}
         self._ik = None
@@ -152,12 +156,13 @@ class DebrisWorker:
         """The crossing of a set and seed (raises PlanError)."""
         return debris_scenario(set_name, seed, self.config.timing, self.config.friction, self.config.stones).sequence
 
-    def track(self, sequence: "ContactSequence", solution: "OcpSolution",
+    def track(self, sequence: "ContactSequence", trajectory: CentroidalTrajectory,
               ik: "WholeBodyIk | None" = None) -> dict[str, Any]:
-        """The IK fields of a record: ``solution`` tracked by ``ik`` (default this worker's)."""
+        """The IK fields of a record (all named ``ik_*``): ``trajectory``
+        tracked by ``ik`` (default this worker's)."""
         # the consistency check accepted zero forces where the exact distribution is NaN: so does the IK
-        forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
-        trajectory = dataclasses.replace(solution.trajectory, contact_forces=forces)
+        forces = {name: np.nan_to_num(f, nan=0.0) for name, f in trajectory.contact_forces.items()}
+        trajectory = dataclasses.replace(trajectory, contact_forces=forces)
         start = time.perf_counter()
         report = (ik or self.ik()).track(sequence, trajectory, dt=self.config.ik_dt).report
         result: dict[str, Any] = {"ik_s": time.perf_counter() - start, "ik_message": report.message,
@@ -208,8 +213,10 @@ class DebrisWorker:
                     result["ocp_success"] = check.consistent
                     if not check.consistent:
                         result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
+                if result["ocp_success"] and self.solutions is not None:
+                    save_trajectory(self.solutions / solution_name(set_name, seed, formulation), solution.trajectory)
                 if result["ocp_success"] and self.config.with_ik:
-                    result.update(self.track(sequence, solution))
+                    result.update(self.track(sequence, solution.trajectory))
             except PlanError as error:
                 result["reason"] = error.reason
             except Exception as error:  # a scenario must never stop the benchmark
@@ -219,16 +226,72 @@ class DebrisWorker:
         return record
 
 
+    def retrack(self, record: dict[str, Any]) -> dict[str, Any]:
+        """``record`` (of this config but another IK) with its IK fields made
+        again from its stored solutions; never raises."""
+        new = {**record, "config": self.config.key, "results": {}}
+        sequence = self.sequence(record["set"], record["seed"])
+        for formulation, old in record["results"].items():
+            result = {key: value for key, value in old.items() if not key.startswith("ik_")}
+            if old.get("ocp_success"):
+                try:
+                    path = self.solutions / solution_name(record["set"], record["seed"], formulation)
+                    result.update(self.track(sequence, load_trajectory(path)))
+                except Exception as error:  # a scenario must never stop the benchmark
+                    result.update(ik_success=False, reason=f"exception_{type(error).__name__}",
+                                  traceback=traceback.format_exc(limit=3))
+            else:
+                result["ik_success"] = False
+            new["results"][formulation] = result
+        return new
+
+
+TRAJECTORY_ARRAYS = ("times", "com", "com_velocity", "com_acceleration", "angular_momentum", "angular_momentum_rate")
+
+
+def solution_name(set_name: str, seed: int, formulation: str) -> str:
+    """File name of a stored centroidal solution."""
+    return f"{set_name}_{seed:04d}_{formulation}.npz"
+
+
+def save_trajectory(path: Path, trajectory: CentroidalTrajectory) -> None:
+    """Store a centroidal trajectory (compressed npz, written atomically)."""
+    arrays = {name: getattr(trajectory, name) for name in TRAJECTORY_ARRAYS}
+    arrays.update({f"force:{name}": forces for name, forces in trajectory.contact_forces.items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with partial.open("wb") as sink:
+        np.savez_compressed(sink, mass=trajectory.mass, plan_id=trajectory.plan_id, **arrays)
+    partial.replace(path)
+
+
+def load_trajectory(path: Path) -> CentroidalTrajectory:
+    """A trajectory stored by :func:`save_trajectory`."""
+    with np.load(path) as data:
+        forces = {key.split(":", 1)[1]: data[key] for key in data.files if key.startswith("force:")}
+        return CentroidalTrajectory(**{name: data[name] for name in TRAJECTORY_ARRAYS}, contact_forces=forces,
+                                    mass=float(data["mass"]), plan_id=int(data["plan_id"]))
+
+
 _WORKER: DebrisWorker | None = None
 
 
-def _init_worker(config: DebrisConfig) -> None:
+def _init_worker(config: DebrisConfig, solutions: Path | None) -> None:
     global _WORKER
-    _WORKER = DebrisWorker(config)
+    _WORKER = DebrisWorker(config, solutions)
 
 
-def _run_item(item: tuple[str, int]) -> dict[str, Any]:
-    return _WORKER.run(*item)
+def _run_item(item: tuple[str, int] | dict[str, Any]) -> dict[str, Any]:
+    """A scenario solved, or a record of another IK tracked again."""
+    return _WORKER.retrack(item) if isinstance(item, dict) else _WORKER.run(*item)
+
+
+def retrackable(record: dict[str, Any], config: DebrisConfig, solutions: Path) -> bool:
+    """``record`` differs from ``config`` only by its IK, and every OCP success of it is stored."""
+    theirs = {**record.get("config", {}), "ik": config.ik}
+    return (theirs == config.key and config.with_ik
+            and all((solutions / solution_name(record["set"], record["seed"], formulation)).is_file()
+                    for formulation, result in record["results"].items() if result.get("ocp_success")))
 
 
 def work_items(count: int, sets: Iterable[str] = tuple(RANGES), first_seed: int = 0) -> list[tuple[str, int]]:
@@ -237,7 +300,8 @@ def work_items(count: int, sets: Iterable[str] = tuple(RANGES), first_seed: int 
 
 
 def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConfig(), workers: int = 2,
-               sets: Iterable[str] = tuple(RANGES), resume: bool = True, progress: bool = True) -> list[dict]:
+               sets: Iterable[str] = tuple(RANGES), resume: bool = True, progress: bool = True,
+               solutions: Path | None = None) -> list[dict]:
     """Run ``count`` scenarios per set and append their records to ``records_path``.
 
     Args:
@@ -246,8 +310,12 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
         config: What to solve.
         workers: Processes (each builds its OCPs once).
         sets: Debris sets to run.
-        resume: Skip (set, seed) pairs already in ``records_path``.
+        resume: Skip (set, seed) pairs already in ``records_path``; a
+            record that differs from ``config`` only by its IK and whose
+            solutions are stored is tracked again instead of solved again.
         progress: Show a tqdm bar.
+        solutions: Folder of the stored centroidal solutions; default
+            ``debris_solutions`` beside ``records_path``.
 
     Returns:
         Every record of the requested items (old and new).
@@ -259,14 +327,17 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
         raise ValueError(f"the run asks for the IK {config.ik}, but config/ik.yaml and this code are {current}")
     records_path = Path(records_path)
     records_path.parent.mkdir(parents=True, exist_ok=True)
+    solutions = Path(solutions) if solutions is not None else records_path.parent / "debris_solutions"
     items = work_items(count, sets)
-    done = {(r["set"], r["seed"]): r for r in matching(read_records(records_path), config)} if resume else {}
+    records = read_records(records_path) if resume else []
+    done = {(r["set"], r["seed"]): r for r in matching(records, config)}
     if not resume:
         records_path.write_text("")
-    todo = [item for item in items if item not in done]
+    stored = {(r["set"], r["seed"]): r for r in records if retrackable(r, config, solutions)}
+    todo = [stored.get(item, item) for item in items if item not in done]
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with records_path.open("a") as sink, get_context("spawn").Pool(workers, _init_worker, (config,)) as pool:
+    with records_path.open("a") as sink, get_context("spawn").Pool(workers, _init_worker, (config, solutions)) as pool:
         bar = tqdm(total=len(todo), desc="debris", unit="scenario", disable=not progress)
         for record in pool.imap_unordered(_run_item, todo):
             sink.write(json.dumps(record) + "\n")

@@ -39,7 +39,7 @@ from ..dynamics import STATE_SIZE
 if TYPE_CHECKING:
     from .problem import CentroidalOcp
 
-OTHER_TERMS = (0, 1, 3, 4, 5)
+OTHER_TERMS = (0, 1, 3, 4, 5, 6)
 """Indices of ``CentroidalOcp.cost_names`` other than the kinematic proxy (2)."""
 
 

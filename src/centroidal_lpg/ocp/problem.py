@@ -333,8 +333,9 @@ class CentroidalOcp:
         else:
             for sigma, weight in zip(nodes, weights):
                 quad[2] += weight * h * self.proxy_cost(com_at(sigma * h), p_int)
+        momentum1 = momentum0 + momentum_gain
         x_next = ca.vertcat(com_at(h), velocity0 + acceleration0 * h + jerk * h**2 / 2,
-                            momentum0 + momentum_gain, wrench1)
+                            momentum1, wrench1)
         rate = ca.sumsqr(wrench1 - wrench0) / ca.fmax(h, 1e-6)  # integral of ||d omega/dt||^2
         if self.durations:
             x_next = ca.vertcat(x_next, scale + switch * scale_jump)
@@ -343,11 +344,12 @@ class CentroidalOcp:
             # a jump off a switch does not act: regularised to 0 (zero at the optimum)
             rate += (1 - switch) * scale_jump**2
         effort = h * ca.sumsqr(U[:nf])  # rectangle rule; it only selects one force distribution
+        momentum = h * (ca.sumsqr(momentum0) + ca.sumsqr(momentum1)) / 2  # trapezoid of ||L/m||^2
         terms = ca.vertcat(s.weight_com_acceleration * quad[0], s.weight_angular_momentum_rate * quad[1],
                            s.weight_proxy * quad[2], s.weight_force_regularization * effort,
-                           s.weight_control_rate * rate, 0)
+                           s.weight_control_rate * rate, 0, s.weight_angular_momentum * momentum)
         self.cost_names = ("com_acceleration", "angular_momentum_rate", "kinematic_proxy",
-                           "force_regularization", "control_rate", "terminal_rest")
+                           "force_regularization", "control_rate", "terminal_rest", "angular_momentum")
         self.stage = ca.Function("stage", [X, U, p_int], [x_next, terms], ["X", "U", "p"], ["X_next", "terms"])
         # the proxy integral's CoM samples and their weights [s]; they are affine in (X, U)
         # without free durations, which the compiled Hessian exploits (.derivatives)

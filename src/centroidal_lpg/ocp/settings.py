@@ -30,6 +30,8 @@ class OcpSettings:
             or ``wrench`` (6D centroidal wrench in the quadratic CWC).
         weight_com_acceleration: w_c in w_c ||ddc||^2 [s^4/m^2 per s].
         weight_angular_momentum_rate: w_L in w_L ||dL/m||^2 (per unit mass).
+        weight_angular_momentum: Weight of ||L/m||^2 [s/m^4 per s] (trapezoid
+            on each interval): the rate term alone lets L build up.
         weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy).
         weight_force_regularization: Weight of sum ||f_hat||^2 (forces only;
             it selects one force distribution among the equivalent ones).
@@ -99,6 +101,7 @@ class OcpSettings:
     control: str = "forces"
     weight_com_acceleration: float = 10.0
     weight_angular_momentum_rate: float = 10.0
+    weight_angular_momentum: float = 0.0
     weight_proxy: float = 1.0
     weight_force_regularization: float = 1e-2
     weight_control_rate: float = 1e-3
