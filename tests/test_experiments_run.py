@@ -130,7 +130,7 @@ def test_full_debris_cwc_converges_at_the_default_tolerance():
     config = DebrisConfig()
     sequence = debris_scenario("simple", 1, config.timing, config.friction, config.stones).sequence
     intervals = intervals_for(sequence.duration, len(sequence.phases), config.intervals_per_second)
-    ocp = CentroidalOcp(load_robot("talos"), formulation_settings("CWC", config.tolerance, config.solver), intervals)
+    ocp = CentroidalOcp(load_robot("talos"), config.ocp_settings("CWC"), intervals)
     solution = ocp.solve(sequence)
     assert solution.converged and solution.iterations < 60
     check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
@@ -154,7 +154,7 @@ def test_tuned_alpha_gives_a_difficult_crossing_the_ik_can_track():
     robot = load_robot("talos")
     sequence = debris_scenario("difficult", 2, config.timing, config.friction, config.stones).sequence
     intervals = intervals_for(sequence.duration, len(sequence.phases), config.intervals_per_second)
-    ocp = CentroidalOcp(robot, formulation_settings("CWC", config.tolerance, config.solver, config.cwc_alpha), intervals)
+    ocp = CentroidalOcp(robot, config.ocp_settings("CWC"), intervals)
     solution = ocp.solve(sequence)
     assert solution.converged
     alphas = []

@@ -53,30 +53,34 @@ def chosen_runs(records: list[dict], sample: int) -> list[dict]:
         for formulation, result in record["results"].items():
             if result.get("ocp_success"):
                 run = {"set": record["set"], "seed": record["seed"], "formulation": formulation,
+                       "config": record["config"],
                        "recorded_com_rms_m": result["ik_com_rms_m"], "recorded_ik_success": result["ik_success"]}
                 (tracked if result["ik_success"] else failed).append(run)
     picked = np.random.default_rng(SAMPLE_SEED).choice(len(tracked), size=min(sample, len(tracked)), replace=False)
     return failed + [tracked[i] for i in sorted(picked)]
 
 
-_WORKER: DebrisWorker | None = None
+_WORKERS: dict[str, DebrisWorker] = {}  # by the records' config: each solves as its records were solved
 _IKS: dict[str, WholeBodyIk] = {}
 
 
-def _init() -> None:
-    global _WORKER
-    _WORKER = DebrisWorker(DebrisConfig())
-    _IKS.update({name: WholeBodyIk(_WORKER.robot, settings) for name, settings in variants().items()})
+def _worker(key: dict) -> DebrisWorker:
+    name = json.dumps(key, sort_keys=True)
+    if name not in _WORKERS:
+        _WORKERS[name] = DebrisWorker(DebrisConfig.from_key(key))
+        if not _IKS:
+            _IKS.update({label: WholeBodyIk(_WORKERS[name].robot, settings) for label, settings in variants().items()})
+    return _WORKERS[name]
 
 
 def _track(run: dict) -> dict:
-    """The run's OCP solved again, then tracked by every variant."""
-    worker = _WORKER
+    """The run's OCP solved again as it was for its record, then tracked by every variant."""
+    worker = _worker(run["config"])
     sequence = worker.sequence(run["set"], run["seed"])
     intervals = intervals_for(sequence.duration, len(sequence.phases), worker.config.intervals_per_second)
     solution = worker.ocp(run["formulation"], intervals).solve(sequence)
     results = {name: worker.track(sequence, solution.trajectory, ik) for name, ik in _IKS.items()}
-    return {**run, "ocp_converged": bool(solution.converged), **plan_kinematics(sequence, solution.trajectory),
+    return {**{k: v for k, v in run.items() if k != "config"}, "ocp_converged": bool(solution.converged), **plan_kinematics(sequence, solution.trajectory),
             "variants": results}
 
 
@@ -124,8 +128,12 @@ def main() -> None:
     parser.add_argument("--sample", type=int, default=30, help="recorded IK successes re-tracked")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    runs = chosen_runs(read_records(RECORDS), args.sample)
-    with get_context("spawn").Pool(args.workers, _init) as pool:
+    records = read_records(RECORDS)
+    # Table II's records (this code's debris config, any IK), or the older ones while there are none yet
+    current = {**DebrisConfig().key, "ik": None}
+    records = [r for r in records if {**r["config"], "ik": None} == current] or records
+    runs = chosen_runs(records, args.sample)
+    with get_context("spawn").Pool(args.workers) as pool:
         rows = list(tqdm(pool.imap(_track, runs), total=len(runs), desc="debris IK", unit="run"))
     result = {"records": str(RECORDS.relative_to(RESULTS.parent.parent.parent)), "sample_seed": SAMPLE_SEED,
               "ik_fingerprints": {name: settings.fingerprint for name, settings in variants().items()},

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from wb_ik import IkSettings, WholeBodyIk
 
     from ..contacts import ContactSequence
+    from ..ocp import OcpSettings
 
 FORMULATIONS = ("FWC", "CWC", "LWC")
 LINEAR_CONE_ROWS = 320
@@ -72,6 +73,12 @@ class DebrisConfig:
         stones: Stepping stones per crossing (the paper's 12; fewer for tests).
         ik: ``IkSettings.fingerprint`` of ``config/ik.yaml``, which the
             workers track with: records of another IK are not resumed.
+        weight_proxy: ``OcpSettings.weight_proxy`` of the three OCPs. 10, by
+            measurement: at the OCP's default 1 the difficult plans the IK
+            could not track squatted, their CoM 0.55 m (median) above the
+            stance sole against 0.78 m in tracked plans (docs/experiments.md).
+        weight_angular_momentum: ``OcpSettings.weight_angular_momentum``:
+            with the rate term alone the CWC plans carried 40-120 kg m^2/s.
     """
 
     friction: float | None = 0.7
@@ -84,6 +91,20 @@ class DebrisConfig:
     with_ik: bool = True
     stones: int = 12
     ik: str = field(default_factory=lambda: _ik_settings().fingerprint)
+    weight_proxy: float = 10.0
+    weight_angular_momentum: float = 10.0
+
+    @classmethod
+    def from_key(cls, key: dict[str, Any]) -> "DebrisConfig":
+        """The config of a record's ``key``; records older than the weight
+        fields were solved with the OCP's weights of then (1 and 0)."""
+        values = {"weight_proxy": 1.0, "weight_angular_momentum": 0.0, **key}
+        return cls(**{**values, "timing": DebrisTiming(**values["timing"])})
+
+    def ocp_settings(self, formulation: str) -> "OcpSettings":
+        """The OcpSettings the runner solves ``formulation`` (FWC, CWC or LWC) with."""
+        return formulation_settings(formulation, self.tolerance, self.solver, self.cwc_alpha,
+                                    weight_proxy=self.weight_proxy, weight_angular_momentum=self.weight_angular_momentum)
 
     @property
     def key(self) -> dict[str, Any]:
@@ -97,16 +118,17 @@ def _ik_settings() -> "IkSettings":
     return IkSettings.from_yaml()
 
 
-def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned"):
-    """OcpSettings of a formulation (FWC, CWC or LWC)."""
+def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned",
+                         **weights: float):
+    """OcpSettings of a formulation (FWC, CWC or LWC); ``weights`` are OcpSettings' ``weight_*``."""
     from ..ocp import OcpSettings
 
     if name == "FWC":
-        return OcpSettings(control="forces", tolerance=tolerance, solver=solver)
+        return OcpSettings(control="forces", tolerance=tolerance, solver=solver, **weights)
     if name == "CWC":
-        return OcpSettings(control="wrench", tolerance=tolerance, solver=solver, cwc_alpha=cwc_alpha)
+        return OcpSettings(control="wrench", tolerance=tolerance, solver=solver, cwc_alpha=cwc_alpha, **weights)
     return OcpSettings(control="wrench", wrench_cone="linear", linear_cone_rows=LINEAR_CONE_ROWS,
-                       tolerance=tolerance, solver=solver)
+                       tolerance=tolerance, solver=solver, **weights)
 
 
 def intervals_for(duration: float, phases: int, per_second: float) -> int:
@@ -140,8 +162,7 @@ class DebrisWorker:
 
         key = (formulation, intervals)
         if key not in self._ocps:
-            settings = formulation_settings(formulation, self.config.tolerance, self.config.solver, self.config.cwc_alpha)
-            self._ocps[key] = CentroidalOcp(self.robot, settings, intervals)
+            self._ocps[key] = CentroidalOcp(self.robot, self.config.ocp_settings(formulation), intervals)
         return self._ocps[key]
 
     def ik(self):
