@@ -1,17 +1,21 @@
 """The whole-body IK on the debris runs it failed (issue 7), against a seeded
-sample of those it tracked: does an IK change fix failures without new ones?
+sample of those it tracked: does an IK or a plan change fix failures
+without new ones?
 
     python tests/benchmarks/bench_debris_ik.py [--sample 30] [--workers 2]
+        [--of-weights PROXY,L] [--weights PROXY,L]
 
 The runs come from the committed Table II records
-(``tests/benchmarks/results/paper/debris_records.jsonl``): every OCP success
-whose IK failed, and ``--sample`` of the IK successes drawn with a fixed
-seed. Each run's OCP is solved again as the debris benchmark solves it, and
-tracked by every IK variant of ``variants()`` (``config/ik.yaml`` with
-overrides). Each plan is also measured for what it asks of the legs (the
-lowest CoM height above the stance sole, the largest angular momentum).
-Prints one table per variant and writes
-``tests/benchmarks/results/debris_ik.json``.
+(``tests/benchmarks/results/paper/debris_records.jsonl``, those made with
+the OCP weights ``--of-weights``, by default ``DebrisConfig``'s): every OCP
+success whose IK failed, and ``--sample`` of the IK successes drawn with a
+fixed seed. Each run's OCP is solved again as the debris benchmark solved
+it (or with the OCP weights ``--weights``: weight_proxy and
+weight_angular_momentum), checked as the benchmark checks it, and tracked by
+every IK variant of ``variants()`` (``config/ik.yaml`` with overrides). Each
+plan is also measured for what it asks of the legs (the lowest CoM height
+above the stance sole, the largest angular momentum). Prints one table per
+variant and writes ``tests/benchmarks/results/debris_ik.json``.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from centroidal_lpg.experiments.consistency import check_consistency  # noqa: E402
 from centroidal_lpg.experiments.debris_run import (DebrisConfig, DebrisWorker, intervals_for,  # noqa: E402
                                                    read_records)
 from wb_ik import IkSettings, WholeBodyIk  # noqa: E402
@@ -74,14 +79,20 @@ def _worker(key: dict) -> DebrisWorker:
 
 
 def _track(run: dict) -> dict:
-    """The run's OCP solved again as it was for its record, then tracked by every variant."""
+    """The run's OCP solved again as it was for its record (or with other
+    weights), checked as the runner checks it, then tracked by every variant."""
     worker = _worker(run["config"])
     sequence = worker.sequence(run["set"], run["seed"])
     intervals = intervals_for(sequence.duration, len(sequence.phases), worker.config.intervals_per_second)
-    solution = worker.ocp(run["formulation"], intervals).solve(sequence)
-    results = {name: worker.track(sequence, solution.trajectory, ik) for name, ik in _IKS.items()}
-    return {**{k: v for k, v in run.items() if k != "config"}, "ocp_converged": bool(solution.converged), **plan_kinematics(sequence, solution.trajectory),
-            "variants": results}
+    ocp = worker.ocp(run["formulation"], intervals)
+    solution = ocp.solve(sequence)
+    row = {**{k: v for k, v in run.items() if k != "config"}, "iterations": solution.iterations,
+           "ocp_success": bool(ocp.solver.stats().get("success", False))
+           and check_consistency(ocp, sequence, solution.grid, solution.trajectory).consistent}
+    if not row["ocp_success"]:
+        return {**row, "variants": {}}
+    return {**row, **plan_kinematics(sequence, solution.trajectory),
+            "variants": {name: worker.track(sequence, solution.trajectory, ik) for name, ik in _IKS.items()}}
 
 
 def plan_kinematics(sequence, trajectory, step_s: float = 0.02) -> dict:
@@ -102,12 +113,13 @@ def summary(rows: list[dict], name: str) -> dict:
     """Pass counts and worst tracking of one variant over the failing and the sample runs."""
     out = {}
     for group, was_tracked in (("recorded_failures", False), ("recorded_successes", True)):
-        results = [row["variants"][name] for row in rows if row["recorded_ik_success"] is was_tracked]
+        group_rows = [row for row in rows if row["recorded_ik_success"] is was_tracked]
+        plans = [row for row in group_rows if row["ocp_success"]]
+        results = [row["variants"][name] for row in plans]
         if not results:
             continue
-        plans = [row for row in rows if row["recorded_ik_success"] is was_tracked]
         out[group] = {
-            "runs": len(results), "ik_success": sum(r["ik_success"] for r in results),
+            "runs": len(group_rows), "ocp_success": len(plans), "ik_success": sum(r["ik_success"] for r in results),
             "stance_com_height_min_median_m": float(np.median([row["stance_com_height_min_m"] for row in plans])),
             "angular_momentum_max_median": float(np.median([row["angular_momentum_max"] for row in plans])),
             "com_rms_max_m": max(r["ik_com_rms_m"] for r in results),
@@ -118,24 +130,46 @@ def summary(rows: list[dict], name: str) -> dict:
             "torque_ratio_median": float(np.median([r["ik_torque_ratio_max"] for r in results])),
             "ik_s_median": float(np.median([r["ik_s"] for r in results])),
             "still_failing": [f"{row['set']} {row['seed']} {row['formulation']}: {', '.join(row['variants'][name]['ik_reasons'])}"
-                              for row in rows if row["recorded_ik_success"] is was_tracked
-                              and not row["variants"][name]["ik_success"]]}
+                              for row in plans if not row["variants"][name]["ik_success"]],
+            "ocp_failing": [f"{row['set']} {row['seed']} {row['formulation']}" for row in group_rows
+                            if not row["ocp_success"]]}
     return out
+
+
+def _weights(text: str) -> tuple[float, float]:
+    proxy, momentum = (float(value) for value in text.split(","))
+    return proxy, momentum
+
+
+def _weights_of(key: dict) -> tuple[float, float]:
+    """(weight_proxy, weight_angular_momentum) a record was solved with."""
+    config = DebrisConfig.from_key(key)
+    return config.weight_proxy, config.weight_angular_momentum
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sample", type=int, default=30, help="recorded IK successes re-tracked")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--of-weights", type=_weights, default=None, metavar="PROXY,L",
+                        help="study the records made with these OCP weights (default: DebrisConfig's, "
+                             "or every record while there are none of them)")
+    parser.add_argument("--weights", type=_weights, default=None, metavar="PROXY,L",
+                        help="solve the runs with these OCP weights (default: their records')")
     args = parser.parse_args()
     records = read_records(RECORDS)
-    # Table II's records (this code's debris config, any IK), or the older ones while there are none yet
-    current = {**DebrisConfig().key, "ik": None}
-    records = [r for r in records if {**r["config"], "ik": None} == current] or records
+    wanted = args.of_weights or _weights_of(DebrisConfig().key)
+    records = [r for r in records if _weights_of(r["config"]) == wanted] or (records if args.of_weights is None else [])
+    if not records:
+        raise SystemExit(f"no record in {RECORDS} was made with the OCP weights {wanted}")
     runs = chosen_runs(records, args.sample)
+    if args.weights is not None:
+        for run in runs:
+            run["config"] = {**run["config"], "weight_proxy": args.weights[0], "weight_angular_momentum": args.weights[1]}
     with get_context("spawn").Pool(args.workers) as pool:
         rows = list(tqdm(pool.imap(_track, runs), total=len(runs), desc="debris IK", unit="run"))
     result = {"records": str(RECORDS.relative_to(RESULTS.parent.parent.parent)), "sample_seed": SAMPLE_SEED,
+              "records_ocp_weights": wanted, "solved_with_ocp_weights": args.weights or wanted,
               "ik_fingerprints": {name: settings.fingerprint for name, settings in variants().items()},
               "summary": {name: summary(rows, name) for name in variants()}, "runs": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -143,7 +177,7 @@ def main() -> None:
     for name, groups in result["summary"].items():
         print(f"\n{name} ({result['ik_fingerprints'][name]})")
         for group, s in groups.items():
-            print(f"  {group:19} {s['ik_success']:3d} / {s['runs']:3d} pass; CoM RMS max {s['com_rms_max_m'] * 1e3:5.1f} mm, "
+            print(f"  {group:19} OCP {s['ocp_success']:3d} / {s['runs']:3d}, IK {s['ik_success']:3d} pass; CoM RMS max {s['com_rms_max_m'] * 1e3:5.1f} mm, "
                   f"mean {s['com_rms_mean_m'] * 1e3:4.2f} mm; drift max {s['contact_drift_max_m'] * 1e3:4.2f} mm; "
                   f"touch-down max {s['touchdown_error_max_m'] * 1e3:4.1f} mm; limit violations {s['limit_violations']}; "
                   f"torque ratio median {s['torque_ratio_median']:.1f}; IK {s['ik_s_median']:.2f} s")
@@ -151,6 +185,8 @@ def main() -> None:
                   f"largest |L|, median {s['angular_momentum_max_median']:.0f} kg m^2/s")
             for failing in s["still_failing"]:
                 print(f"      failing: {failing}")
+            for failing in s["ocp_failing"]:
+                print(f"      OCP failing: {failing}")
     print(f"wrote {RESULTS / 'debris_ik.json'}")
 
 
