@@ -24,9 +24,8 @@ from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
-from .debris import RANGES, DebrisTiming, debris_scenario
-
 from ..trajectory import CentroidalTrajectory
+from .debris import RANGES, DebrisTiming, debris_scenario
 
 if TYPE_CHECKING:
     from wb_ik import IkSettings, WholeBodyIk
@@ -77,8 +76,9 @@ class DebrisConfig:
             measurement: at the OCP's default 1 the difficult plans the IK
             could not track squatted, their CoM 0.55 m (median) above the
             stance sole against 0.78 m in tracked plans (docs/experiments.md).
-        weight_angular_momentum: ``OcpSettings.weight_angular_momentum``:
-            with the rate term alone the CWC plans carried 40-120 kg m^2/s.
+        weight_angular_momentum: ``OcpSettings.weight_angular_momentum``. 10:
+            with the proxy at 10, the IK tracked 21 of those 23 plans against
+            18 without the term (and 19 at 100).
     """
 
     friction: float | None = 0.7
@@ -246,16 +246,15 @@ class DebrisWorker:
             record["results"][formulation] = result
         return record
 
-
     def retrack(self, record: dict[str, Any]) -> dict[str, Any]:
         """``record`` (of this config but another IK) with its IK fields made
         again from its stored solutions; never raises."""
         new = {**record, "config": self.config.key, "results": {}}
-        sequence = self.sequence(record["set"], record["seed"])
         for formulation, old in record["results"].items():
             result = {key: value for key, value in old.items() if not key.startswith("ik_")}
-            if old.get("ocp_success"):
+            if old.get("ocp_success"):  # then the crossing is a valid plan (no PlanError)
                 try:
+                    sequence = self.sequence(record["set"], record["seed"])
                     path = self.solutions / solution_name(record["set"], record["seed"], formulation)
                     result.update(self.track(sequence, load_trajectory(path)))
                 except Exception as error:  # a scenario must never stop the benchmark
