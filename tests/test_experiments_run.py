@@ -45,7 +45,8 @@ def test_two_scenario_debris_run_produces_the_schema(tmp_path):
     again = run_debris(1, records_path, SHORT, workers=1, progress=False)
     assert len(records_path.read_text().splitlines()) == 2 and len(again) == 2
     # Records of another IK are tracked again from the stored solutions, not solved again.
-    stored = sorted((tmp_path / "debris_solutions").glob("*.npz"))
+    solutions = tmp_path / "debris_solutions" / SHORT.solver_digest
+    stored = sorted(solutions.glob("*.npz"))
     successes = [(r, f) for r in records for f, result in r["results"].items() if result["ocp_success"]]
     assert successes and len(stored) == len(successes)
     older = [{**r, "config": {**r["config"], "ik": "r0-000000000000"}} for r in records]
@@ -59,8 +60,11 @@ def test_two_scenario_debris_run_produces_the_schema(tmp_path):
             assert new["ik_success"] == result["ik_success"]
             if result["ocp_success"]:  # the same IK on the same plan: the same motion
                 assert new["ik_com_rms_m"] == pytest.approx(result["ik_com_rms_m"], rel=1e-9, abs=1e-12)
+    # Another OCP config has its own solutions folder: its records are never tracked from these.
+    assert dataclasses.replace(SHORT, weight_proxy=2.0).solver_digest != SHORT.solver_digest
+    assert dataclasses.replace(SHORT, ik="r0-000000000000").solver_digest == SHORT.solver_digest
     record, formulation = successes[0]
-    trajectory = load_trajectory(tmp_path / "debris_solutions" / solution_name(record["set"], record["seed"], formulation))
+    trajectory = load_trajectory(solutions / solution_name(record["set"], record["seed"], formulation))
     assert trajectory.com.shape[1] == 3 and np.isfinite(trajectory.com).all() and trajectory.contact_forces
 
 

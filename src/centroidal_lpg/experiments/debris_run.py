@@ -13,6 +13,7 @@ IK tracks them again instead of solving every OCP anew (:func:`run_debris`).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import time
@@ -105,6 +106,13 @@ class DebrisConfig:
         """The OcpSettings the runner solves ``formulation`` (FWC, CWC or LWC) with."""
         return formulation_settings(formulation, self.tolerance, self.solver, self.cwc_alpha,
                                     weight_proxy=self.weight_proxy, weight_angular_momentum=self.weight_angular_momentum)
+
+    @property
+    def solver_digest(self) -> str:
+        """Digest of everything but the IK: the name of the folder of the
+        solutions this config's OCPs give (another IK may reuse them)."""
+        without_ik = {**self.key, "ik": None}
+        return hashlib.sha256(json.dumps(without_ik, sort_keys=True).encode()).hexdigest()[:12]
 
     @property
     def key(self) -> dict[str, Any]:
@@ -335,7 +343,9 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
             solutions are stored is tracked again instead of solved again.
         progress: Show a tqdm bar.
         solutions: Folder of the stored centroidal solutions; default
-            ``debris_solutions`` beside ``records_path``.
+            ``debris_solutions`` beside ``records_path``. They go into its
+            subfolder ``config.solver_digest``, so that the records of
+            another OCP config never meet them.
 
     Returns:
         Every record of the requested items (old and new).
@@ -347,7 +357,8 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
         raise ValueError(f"the run asks for the IK {config.ik}, but config/ik.yaml and this code are {current}")
     records_path = Path(records_path)
     records_path.parent.mkdir(parents=True, exist_ok=True)
-    solutions = Path(solutions) if solutions is not None else records_path.parent / "debris_solutions"
+    solutions = (Path(solutions) if solutions is not None else records_path.parent / "debris_solutions") \
+        / config.solver_digest
     items = work_items(count, sets)
     records = read_records(records_path) if resume else []
     done = {(r["set"], r["seed"]): r for r in matching(records, config)}
