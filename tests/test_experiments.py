@@ -204,3 +204,20 @@ def test_ik_failure_kinds_from_messages():
         ["ik_qp_failed", "ik_torque"]
     assert ik_failure_kinds("2 position and 0 velocity limit violations") == ["ik_joint_limits"]
     assert ik_failure_kinds("something new") == ["ik_other"]
+
+
+def test_summary_of_records_of_another_config_names_what_differs(tmp_path):
+    """The summary refuses records of another debris config, keeps the old debris.json, and says which
+    fields differ (here the OCP weights, with the same IK)."""
+    import argparse
+    import dataclasses
+
+    from centroidal_lpg.experiments.__main__ import write_summary
+
+    older = dataclasses.replace(DebrisConfig(), weight_proxy=1.0, weight_angular_momentum=0.0)
+    records = [{"set": "simple", "seed": 0, "config": older.key, "results": {}}]
+    (tmp_path / "debris.json").write_text("{}")
+    args = argparse.Namespace(no_ik=False, quick=False, n=None, workers=2)
+    with pytest.raises(SystemExit, match="differ in weight_angular_momentum, weight_proxy"):
+        write_summary(args, tmp_path, 1000, records)
+    assert (tmp_path / "debris.json").read_text() == "{}"

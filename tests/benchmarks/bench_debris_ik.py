@@ -33,8 +33,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from centroidal_lpg.experiments.consistency import check_consistency  # noqa: E402
-from centroidal_lpg.experiments.debris_run import (DebrisConfig, DebrisWorker, intervals_for,  # noqa: E402
+from centroidal_lpg.experiments.debris_run import (DebrisConfig, DebrisWorker,  # noqa: E402
                                                    read_records)
 from wb_ik import IkSettings, WholeBodyIk  # noqa: E402
 
@@ -83,12 +82,9 @@ def _track(run: dict) -> dict:
     weights), checked as the runner checks it, then tracked by every variant."""
     worker = _worker(run["config"])
     sequence = worker.sequence(run["set"], run["seed"])
-    intervals = intervals_for(sequence.duration, len(sequence.phases), worker.config.intervals_per_second)
-    ocp = worker.ocp(run["formulation"], intervals)
-    solution = ocp.solve(sequence)
-    row = {**{k: v for k, v in run.items() if k != "config"}, "iterations": solution.iterations,
-           "ocp_success": bool(ocp.solver.stats().get("success", False))
-           and check_consistency(ocp, sequence, solution.grid, solution.trajectory).consistent}
+    solution, fields = worker.solve(run["formulation"], sequence)
+    row = {**{k: v for k, v in run.items() if k != "config"}, "iterations": fields["iterations"],
+           "ocp_success": fields["ocp_success"]}
     if not row["ocp_success"]:
         return {**row, "variants": {}}
     return {**row, **plan_kinematics(sequence, solution.trajectory),

@@ -86,11 +86,15 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
     config = _debris_config(args)
     made = [r for r in matching(records, config) if r["seed"] < requested]
     if records and not made:
-        # e.g. records of another IK revision: keep the debris.json they gave, say why
+        # e.g. records of another IK revision or OCP weights: keep the debris.json they gave, say why
+        ours = config.key
+        differing = sorted({name for r in records for name in set(ours) | set(r.get("config", {}))
+                            if r.get("config", {}).get(name) != ours.get(name)})
         theirs = sorted({str(r.get("config", {}).get("ik")) for r in records})
         raise SystemExit(f"none of the {len(records)} records in {out / 'debris_records.jsonl'} was made with "
-                         f"this code's debris config (IK {config.ik}; theirs: IK {', '.join(theirs)}); "
-                         f"{_debris_json(args, out)} is left as it is: run table2 to make them")
+                         f"this code's debris config (they differ in {', '.join(differing)}; IK {config.ik}, "
+                         f"theirs: IK {', '.join(theirs)}); {_debris_json(args, out)} is left as it is: "
+                         "run table2 to make them")
     records = made
     summary = summarize(records, requested)
     per_set = {s: summary[s]["CWC"]["n"] for s in ("simple", "difficult")}

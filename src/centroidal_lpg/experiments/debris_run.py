@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from wb_ik import IkSettings, WholeBodyIk
 
     from ..contacts import ContactSequence
-    from ..ocp import OcpSettings
+    from ..ocp import OcpSettings, OcpSolution
 
 FORMULATIONS = ("FWC", "CWC", "LWC")
 LINEAR_CONE_ROWS = 320
@@ -108,11 +108,15 @@ class DebrisConfig:
                                     weight_proxy=self.weight_proxy, weight_angular_momentum=self.weight_angular_momentum)
 
     @property
+    def solver_key(self) -> dict[str, Any]:
+        """``key`` without the IK: what decides the OCPs' solutions."""
+        return {**self.key, "ik": None}
+
+    @property
     def solver_digest(self) -> str:
-        """Digest of everything but the IK: the name of the folder of the
-        solutions this config's OCPs give (another IK may reuse them)."""
-        without_ik = {**self.key, "ik": None}
-        return hashlib.sha256(json.dumps(without_ik, sort_keys=True).encode()).hexdigest()[:12]
+        """Digest of ``solver_key``: the name of the folder of the solutions
+        this config's OCPs give (another IK may reuse them)."""
+        return hashlib.sha256(json.dumps(self.solver_key, sort_keys=True).encode()).hexdigest()[:12]
 
     @property
     def key(self) -> dict[str, Any]:
@@ -209,10 +213,35 @@ class DebrisWorker:
             result["ik_reasons"].append("ik_joint_limits")
         return result
 
+    def solve(self, formulation: str, sequence: "ContactSequence") -> tuple["OcpSolution", dict[str, Any]]:
+        """The OCP of ``formulation`` on ``sequence``, checked for OCP success:
+        the solution and the OCP fields of a record (raises what the OCP raises)."""
+        from .consistency import check_consistency
+
+        intervals = intervals_for(sequence.duration, len(sequence.phases), self.config.intervals_per_second)
+        ocp = self.ocp(formulation, intervals)
+        solution = ocp.solve(sequence)
+        result: dict[str, Any] = {"ocp_success": False, "converged": solution.converged, "status": solution.status,
+                                  "iterations": solution.iterations, "solve_s": solution.solve_time_s,
+                                  "setup_s": solution.timings["parameters_s"]}
+        # ``converged`` also needs finite forces; a solver success whose wrench has no exact
+        # force distribution at some node is the check's ``no_force_distribution``, below.
+        if not ocp.solver.stats().get("success", False):
+            result["reason"] = f"ocp_{solution.status}"
+            return solution, result
+        start = time.perf_counter()
+        check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
+        result["check_s"] = time.perf_counter() - start
+        result.update(missing_nodes=check.missing_nodes, cone_violation=check.cone_violation,
+                      force_residual=check.force_residual, torque_residual=check.torque_residual)
+        result["ocp_success"] = check.consistent
+        if not check.consistent:
+            result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
+        return solution, result
+
     def run(self, set_name: str, seed: int) -> dict[str, Any]:
         """One scenario through every formulation; never raises."""
         from ..exceptions import PlanError
-        from .consistency import check_consistency
 
         record: dict[str, Any] = {"set": set_name, "seed": seed, "config": self.config.key, "results": {}}
         try:
@@ -220,28 +249,11 @@ class DebrisWorker:
         except PlanError as error:
             record["results"] = {f: {"reason": f"plan_{error.reason}"} for f in FORMULATIONS}
             return record
-        intervals = intervals_for(sequence.duration, len(sequence.phases), self.config.intervals_per_second)
         for formulation in FORMULATIONS:
             result: dict[str, Any] = {"ocp_success": False, "ik_success": False}
             try:
-                ocp = self.ocp(formulation, intervals)
-                solution = ocp.solve(sequence)
-                result.update(converged=solution.converged, status=solution.status,
-                              iterations=solution.iterations, solve_s=solution.solve_time_s,
-                              setup_s=solution.timings["parameters_s"])
-                # ``converged`` also needs finite forces; a solver success whose wrench has no exact
-                # force distribution at some node is the check's ``no_force_distribution``, below.
-                if not ocp.solver.stats().get("success", False):
-                    result["reason"] = f"ocp_{solution.status}"
-                else:
-                    start = time.perf_counter()
-                    check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
-                    result["check_s"] = time.perf_counter() - start
-                    result.update(missing_nodes=check.missing_nodes, cone_violation=check.cone_violation,
-                                  force_residual=check.force_residual, torque_residual=check.torque_residual)
-                    result["ocp_success"] = check.consistent
-                    if not check.consistent:
-                        result["reason"] = "no_force_distribution" if check.missing_nodes else "inconsistent_forces"
+                solution, fields = self.solve(formulation, sequence)
+                result.update(fields)
                 if result["ocp_success"] and self.solutions is not None:
                     save_trajectory(self.solutions / solution_name(set_name, seed, formulation), solution.trajectory)
                 if result["ocp_success"] and self.config.with_ik:
@@ -258,11 +270,13 @@ class DebrisWorker:
         """``record`` (of this config but another IK) with its IK fields made
         again from its stored solutions; never raises."""
         new = {**record, "config": self.config.key, "results": {}}
+        sequence = None
         for formulation, old in record["results"].items():
             result = {key: value for key, value in old.items() if not key.startswith("ik_")}
             if old.get("ocp_success"):  # then the crossing is a valid plan (no PlanError)
                 try:
-                    sequence = self.sequence(record["set"], record["seed"])
+                    if sequence is None:
+                        sequence = self.sequence(record["set"], record["seed"])
                     path = self.solutions / solution_name(record["set"], record["seed"], formulation)
                     result.update(self.track(sequence, load_trajectory(path)))
                 except Exception as error:  # a scenario must never stop the benchmark
@@ -316,8 +330,7 @@ def _run_item(item: tuple[str, int] | dict[str, Any]) -> dict[str, Any]:
 
 def retrackable(record: dict[str, Any], config: DebrisConfig, solutions: Path) -> bool:
     """``record`` differs from ``config`` only by its IK, and every OCP success of it is stored."""
-    theirs = {**record.get("config", {}), "ik": config.ik}
-    return (theirs == config.key and config.with_ik
+    return ({**record.get("config", {}), "ik": None} == config.solver_key and config.with_ik
             and all((solutions / solution_name(record["set"], record["seed"], formulation)).is_file()
                     for formulation, result in record["results"].items() if result.get("ocp_success")))
 
