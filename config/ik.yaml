@@ -14,7 +14,8 @@ com:                         # PD on c, dc/dt plus the reference d2c/dt2
   kp: 400.0
   kd: 40.0
 angular_momentum:            # L_c through the centroidal momentum matrix: dL = A_g,ang a + (dA_g v)_ang
-  weight: 0.02             # small: L = 0 with a swinging leg would need violent arm motions
+  weight: 0.0                # off: plans carry L no arm motion produces (CWC: 40-110 kg m^2/s on
+                             # debris); at 0.02 it cost CoM tracking (Table II: 2 of 1309 failures)
   kd: 10.0                   # [1/s] on L_ref - L (L is already a velocity)
 trunk:                       # base level, facing the mean heading (yaw) of the effectors' targets
   weight: 10.0

@@ -222,6 +222,8 @@ def test_joint_limits_hold_when_the_com_reference_is_out_of_reach():
     margin = ik.settings.limits.position_margin
     np.testing.assert_allclose(positions[-1, knees], ik.limits.lower[knees] + margin, atol=2e-3)
     assert robot.com(configurations[-1])[2] > start[2] + 0.05
+    # Stopped means at rest, not a velocity the contact projection undoes at every step.
+    assert np.abs(ik.v[ik.limits.v_index[knees]]).max() < 1e-3
 
 
 def test_zero_time_step_evaluates_without_moving():

@@ -323,17 +323,21 @@ class WholeBodyIk:
                       _time.perf_counter() - started)
 
     def _project_contacts(self, held: list[tuple[_Effector, pin.SE3]]) -> None:
-        """Post-stabilisation of the contacts (Ascher et al. 1995): move the joints
-        of the integrated state back onto the anchored placements, with the free
-        flyer (so the base and the CoM) left as integrated; the velocities are
-        not projected (doing so pushed joints past their velocity limits).
+        """Post-stabilisation of the contacts (Ascher et al. 1995): move the
+        integrated configuration back onto the anchored placements by a
+        minimum-norm correction of all coordinates, the free flyer included;
+        the velocities are not projected (doing so pushed joints past their
+        velocity limits).
 
         The QP meets the contact constraints exactly, but at the acceleration
         level: a step at constant acceleration moves the effector by the
         second-order prediction plus O(dt^3) terms, ~0.2 mm per 10 ms step when
         joints move at their velocity limits, more than Baumgarte's feedback
-        removes before it adds up. Minimum-norm joint corrections (the
-        corrections are of that size) remove it at every step.
+        removes before it adds up. Minimum-norm corrections (the corrections
+        are of that size) remove it at every step. The base takes its share:
+        with the base left as integrated, legs near their straight-knee
+        singularity undid the knees' integrated motion at every step, so the
+        knees kept a velocity (-0.06 rad/s) that moved nothing.
         """
         iterations = self.settings.contact.projection_iterations
         if iterations < 1:
@@ -342,7 +346,6 @@ class WholeBodyIk:
         rows = sum(effector.dim for effector, _ in held)
         jacobian = np.empty((rows, model.nv))
         error = np.empty(rows)
-        correction = np.zeros(model.nv)
         for _ in range(iterations):
             pin.framesForwardKinematics(model, data, self.q)
             row = 0
@@ -359,11 +362,9 @@ class WholeBodyIk:
                 jacobian[row:row + effector.dim] = pin.getFrameJacobian(model, data, effector.frame_id,
                                                                         LOCAL_WORLD_ALIGNED)[:effector.dim]
                 row += effector.dim
-            joints = jacobian[:, 6:]
-            # damped: a leg at its straight-knee singularity keeps the error it cannot remove
-            gram = joints @ joints.T + _PROJECTION_DAMPING * np.eye(rows)
-            correction[6:] = joints.T @ np.linalg.solve(gram, error)
-            self.q = pin.integrate(model, self.q, correction)
+            # damped: the error a straight leg cannot remove stays rather than blowing up
+            gram = jacobian @ jacobian.T + _PROJECTION_DAMPING * np.eye(rows)
+            self.q = pin.integrate(model, self.q, jacobian.T @ np.linalg.solve(gram, error))
         limited = self.limits.q_index >= 0
         index = self.limits.q_index[limited]
         self.q[index] = np.clip(self.q[index], self.limits.lower[limited], self.limits.upper[limited])

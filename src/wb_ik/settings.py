@@ -15,11 +15,12 @@ from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
 """The repository's ``config/ik.yaml``."""
-IK_REVISION = 2
+IK_REVISION = 3
 """Bumped by any change of the IK's code that changes its motions (a change
 of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
 records made with another revision are not reused. 2: contacts projected
-back onto their anchors after each step."""
+back onto their anchors after each step; 3: the base takes its share of
+that projection."""
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ class IkSettings:
 
     qp: QpSettings = field(default_factory=QpSettings)
     com: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 400.0, 40.0))
-    angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(0.02, 0.0, 10.0))
+    angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(0.0, 0.0, 10.0))
     trunk: TaskGains = field(default_factory=lambda: TaskGains(10.0, 100.0, 20.0))
     posture: TaskGains = field(default_factory=lambda: TaskGains(0.1, 25.0, 10.0))
     swing: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 900.0, 60.0))
