@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from centroidal_lpg.experiments.debris import FOOT_Y, RANGES, STONE_COUNT, debris_dict, debris_scenario, sample_offsets
-from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, ik_failure_kinds, matching, summarize,
-                                                   work_items)
+from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, compare_ik, ik_failure_kinds, matching,
+                                                   summarize, work_items)
 from centroidal_lpg.exceptions import PlanError
 from centroidal_lpg.experiments.scenarios import BUILDERS
 from centroidal_lpg.scenario import load_scenario, scenario_from_dict, scenario_path
@@ -221,3 +221,46 @@ def test_summary_of_records_of_another_config_names_what_differs(tmp_path):
     with pytest.raises(SystemExit, match="differ in weight_angular_momentum, weight_proxy"):
         write_summary(args, tmp_path, 1000, records)
     assert (tmp_path / "debris.json").read_text() == "{}"
+
+
+def test_ik_comparison_counts_only_plans_every_ik_tracked_and_lists_the_ones_that_differ():
+    import dataclasses
+
+    config = DebrisConfig()
+    other_ik, other_ocp = (dataclasses.replace(config, ik="r0-test"), dataclasses.replace(config, weight_proxy=1.0))
+
+    def record(made_with, seed, **results):
+        return {"set": "simple", "seed": seed, "config": made_with.key,
+                "results": {f: {"ocp_success": True, "ik_success": ok, "ik_com_rms_m": rms}
+                            for f, (ok, rms) in results.items()}}
+
+    records = [record(config, 0, FWC=(True, 0.001), CWC=(True, 0.004)),
+               record(other_ik, 0, FWC=(True, 0.002), CWC=(False, 0.012)),
+               record(config, 1, LWC=(True, 0.003)),  # the other IK never tracked it
+               record(other_ocp, 0, FWC=(False, 0.02), CWC=(False, 0.02))]  # other OCPs: not comparable
+    comparison = compare_ik(records, config)
+    assert comparison["plans"] == 2
+    assert comparison["by_ik"][config.ik] == {"tracked": 2, "com_rms_median_m": 0.0025, "com_rms_max_m": 0.004}
+    assert comparison["by_ik"]["r0-test"]["tracked"] == 1
+    assert comparison["differ"] == [("simple", 0, "CWC", {config.ik: (True, 0.004), "r0-test": (False, 0.012)})]
+
+
+def test_status_and_ik_comparison_commands_print_from_the_records_and_write_nothing(tmp_path, capsys):
+    import dataclasses
+    import json
+
+    from centroidal_lpg.experiments.__main__ import main
+
+    config = DebrisConfig()
+    results = {f: {"ocp_success": True, "ik_success": True, "ik_com_rms_m": 0.001, "solve_s": 1.0} for f in FORMULATIONS}
+    failed = {**results, "CWC": {**results["CWC"], "ik_success": False, "ik_com_rms_m": 0.012}}
+    lines = [{"set": "simple", "seed": 0, "config": config.key, "results": results},
+             {"set": "simple", "seed": 0, "config": dataclasses.replace(config, ik="r0-test").key, "results": failed}]
+    (tmp_path / "debris_records.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+    assert main(["status", "--out", str(tmp_path)]) == 0
+    assert "1 crossings of 2000" in capsys.readouterr().out
+    assert main(["compare-ik", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "3 OCP successes tracked by every IK" in printed
+    assert f"differs: simple 0 CWC: r0-test failed (12.00 mm), {config.ik} tracked (1.00 mm)" in printed
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["debris_records.jsonl"]

@@ -4,6 +4,8 @@
     python -m centroidal_lpg.experiments table1 [--quick]
     python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2]
     python -m centroidal_lpg.experiments summarize        # debris.json from the records so far
+    python -m centroidal_lpg.experiments status           # the same table, printed only
+    python -m centroidal_lpg.experiments compare-ik       # the IKs of the records, on the same plans
     python -m centroidal_lpg.experiments figures [--quick]
     python -m centroidal_lpg.experiments readme           # README.md from the saved results
     python -m centroidal_lpg.experiments paper [--quick]  # all of the above + README.md
@@ -114,6 +116,32 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
     return summary
 
 
+def print_status(args: argparse.Namespace, out: Path) -> None:
+    """Table II of the records made with this code's debris config so far; writes nothing."""
+    from .debris_run import matching, read_records, summarize
+    from .report import table2_markdown
+
+    requested = args.n or (QUICK_DEBRIS if args.quick else 1000)
+    made = [r for r in matching(read_records(out / "debris_records.jsonl"), _debris_config(args))
+            if r["seed"] < requested]
+    print(table2_markdown(summarize(made, requested)))
+    print(f"{len(made)} crossings of {2 * requested} (IK {_debris_config(args).ik})")
+
+
+def print_ik_comparison(args: argparse.Namespace, out: Path) -> None:
+    """The IK fingerprints of the records of this code's OCP config, on the plans all of them tracked."""
+    from .debris_run import compare_ik, read_records
+
+    comparison = compare_ik(read_records(out / "debris_records.jsonl"), _debris_config(args))
+    print(f"{comparison['plans']} OCP successes tracked by every IK")
+    print("| IK | tracked | CoM RMS median [mm] | CoM RMS max [mm] |\n|---|---|---|---|")
+    for ik, row in comparison["by_ik"].items():
+        print(f"| {ik} | {row['tracked']} | {row['com_rms_median_m'] * 1e3:.2f} | {row['com_rms_max_m'] * 1e3:.2f} |")
+    for set_name, seed, formulation, results in comparison["differ"]:
+        print(f"differs: {set_name} {seed} {formulation}: " + ", ".join(
+            f"{ik} {'tracked' if ok else 'failed'} ({rms * 1e3:.2f} mm)" for ik, (ok, rms) in results.items()))
+
+
 def run_figures(args: argparse.Namespace, out: Path, cells=None) -> None:
     from ..robot import load_robot
     from ..scenario import load_scenario
@@ -160,7 +188,8 @@ def run_paper(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.experiments", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "figures", "readme", "paper"])
+    parser.add_argument("command", choices=["scenarios", "table1", "table2", "summarize", "status", "compare-ik",
+                                                        "figures", "readme", "paper"])
     parser.add_argument("--quick", action="store_true", help=f"reduced run ({QUICK_DEBRIS} debris per set, fewer repeats)")
     parser.add_argument("--n", type=int, default=None, help=f"debris scenarios per set (default 1000, quick {QUICK_DEBRIS})")
     parser.add_argument("--workers", type=int, default=2, help="debris processes")
@@ -187,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
 
         write_summary(args, out, args.n or (QUICK_DEBRIS if args.quick else 1000),
                       read_records(out / "debris_records.jsonl"))
+    elif args.command == "status":
+        print_status(args, out)
+    elif args.command == "compare-ik":
+        print_ik_comparison(args, out)
     elif args.command == "figures":
         run_figures(args, out)
     elif args.command == "readme":

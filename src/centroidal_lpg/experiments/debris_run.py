@@ -452,3 +452,37 @@ def summarize(records: list[dict], requested: int | None = None) -> dict[str, An
             }
         summary[set_name] = per_set
     return summary
+
+
+def compare_ik(records: list[dict], config: DebrisConfig) -> dict[str, Any]:
+    """The IKs of the records that share ``config``'s OCPs, on the plans they all tracked.
+
+    Records of the same crossing and solver config but another IK track the
+    same stored solutions, so their IK fields compare the IKs alone.
+
+    Returns:
+        ``plans`` (OCP successes every IK tracked), per IK fingerprint
+        (``by_ik``): ``tracked``, CoM RMS ``com_rms_median_m`` and
+        ``com_rms_max_m`` [m]; and ``differ``: the plans whose IK success
+        differs, as (set, seed, formulation, {ik: (success, CoM RMS [m])}).
+    """
+    latest: dict[tuple[str, int, str], dict[str, dict]] = {}
+    for record in records:
+        if {**record.get("config", {}), "ik": None} != config.solver_key:
+            continue
+        ik = record["config"]["ik"]
+        for formulation, result in record["results"].items():
+            if result.get("ocp_success") and "ik_success" in result:
+                latest.setdefault((record["set"], record["seed"], formulation), {})[ik] = result
+    iks = sorted({ik for results in latest.values() for ik in results})
+    common = {plan: results for plan, results in latest.items() if len(results) == len(iks)}
+    by_ik = {}
+    for ik in iks:
+        rms = np.array([results[ik]["ik_com_rms_m"] for results in common.values()])
+        by_ik[ik] = {"tracked": sum(bool(results[ik]["ik_success"]) for results in common.values()),
+                     "com_rms_median_m": float(np.median(rms)) if len(rms) else None,
+                     "com_rms_max_m": float(rms.max()) if len(rms) else None}
+    differ = [(*plan, {ik: (bool(results[ik]["ik_success"]), results[ik]["ik_com_rms_m"]) for ik in iks})
+              for plan, results in sorted(common.items())
+              if len({bool(result["ik_success"]) for result in results.values()}) > 1]
+    return {"plans": len(common), "by_ik": by_ik, "differ": differ}
