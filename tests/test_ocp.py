@@ -318,6 +318,14 @@ def test_cwc_alpha_is_a_number_in_0_1_or_tuned():
             OcpSettings(cwc_alpha=bad)
 
 
+def test_weights_are_finite_and_non_negative():
+    assert OcpSettings(weight_proxy=0, weight_angular_momentum=10.0).weight_proxy == 0
+    for name in ("weight_proxy", "weight_rest", "weight_angular_momentum"):
+        for bad in (-1.0, float("nan"), float("inf"), "10", True):
+            with pytest.raises(ConfigError, match=name):
+                OcpSettings(**{name: bad})
+
+
 def test_an_ocp_on_fewer_effectors_is_smaller_with_the_same_optimum(robot, sequence, force_ocp, force_solution):
     """The hands never touch in the flat walk: without their slots, the same
     forces, at the feet's variables only."""

@@ -143,6 +143,10 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
         if self.cwc_alpha != TUNED_ALPHA and not (_is_number(self.cwc_alpha) and 0.0 < self.cwc_alpha <= 1.0):
             raise ConfigError("OcpSettings", "cwc_alpha", f"{self.cwc_alpha!r} is neither in (0, 1] nor '{TUNED_ALPHA}'")
+        for weight in fields(self):
+            value = getattr(self, weight.name)
+            if weight.name.startswith("weight_") and not (_is_number(value) and 0.0 <= value < float("inf")):
+                raise ConfigError("OcpSettings", weight.name, f"{value!r} is not a finite weight >= 0")
         if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
