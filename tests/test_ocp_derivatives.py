@@ -23,6 +23,8 @@ CASES = {
     "forces, fatrop": dict(control="forces"),
     "linear cone, ipopt": dict(control="wrench", wrench_cone="linear", linear_cone_rows=96, solver="ipopt"),
     "proxy on Gauss nodes": dict(control="wrench", proxy_nodes="gauss"),
+    "||L/m||^2 and proxy weighted (the debris benchmark's)": dict(control="forces", weight_angular_momentum=10.0,
+                                                                 weight_proxy=10.0),
     # free durations: the proxy's samples are not affine in (X, U), so no chain rule
     "free durations": dict(control="forces", duration_bounds=(0.8, 1.2), solver="ipopt"),
 }
