@@ -38,6 +38,9 @@ limits:
   position_margin: 0.005     # [rad] kept from each URDF position limit
   horizon: 0.05              # [s] accelerations must keep q in limits over this horizon too
   velocity_fraction: 1.0     # of the URDF velocity limit
+swing_yield:                 # the swing weight scaled by (com_error / |CoM error|)^2 above com_error,
+  com_error: 0.01            # [m] and back to full from `landing` of the swing to touch-down; without
+  landing: 0.7               # it a swing pulled a hard debris plan's CoM 13.8 mm RMS off (7.6 mm with)
 swing_shape:
   clearance: 0.05            # [m] apex above the higher of the two footholds
   lift_fraction: 0.4         # of the swing time spent on the lift (and on the landing), in (0, 0.5]

@@ -18,7 +18,9 @@ from wb_ik import IkError, IkSettings, WholeBodyIk
 from wb_ik.feasibility import JointLimits, feasibility_report, generalized_forces
 from wb_ik.motions import solo_crawl, talos_flat_walk, talos_stairs
 from wb_ik.reference import contact_point_forces, quasi_static_reference
-from wb_ik.settings import LimitSettings, RobotLimitOverride
+from wb_ik.ik import swing_share
+from wb_ik.settings import LimitSettings, RobotLimitOverride, SwingYield
+from wb_ik.swing import SwingInterval
 
 DT = 0.005
 
@@ -62,12 +64,23 @@ def test_settings_file_loads_and_bad_values_are_rejected(tmp_path):
                       ("com: {weight: -1}", "com"),
                       ("com: {wieght: 1}", "com.wieght"),
                       ("postures: {}", "postures"),
-                      ("limits: {horizon: fast}", "limits.horizon")]:
+                      ("limits: {horizon: fast}", "limits.horizon"),
+                      ("swing_yield: {landing: 1.0}", "swing_yield")]:
         path = tmp_path / "ik.yaml"
         path.write_text(text)
         with pytest.raises(ConfigError) as error:
             IkSettings.from_yaml(path)
         assert error.value.key == key
+
+
+def test_the_swing_yields_to_a_lagging_com_and_has_its_weight_back_by_touch_down():
+    rule = SwingYield(com_error=0.01, landing=0.7)
+    swing = SwingInterval("left_sole", 1.0, 2.0, None, None)
+    assert swing_share(rule, swing, 1.3, 0.005) == 1.0  # the CoM on track
+    assert swing_share(rule, swing, 1.3, 0.03) == pytest.approx(1 / 9)  # (10 mm / 30 mm)^2 in the air
+    assert swing_share(rule, swing, 1.85, 0.03) == pytest.approx(1 / 9 + 8 / 9 * 0.5)  # half-way through landing
+    assert swing_share(rule, swing, 2.0, 0.03) == pytest.approx(1.0)
+    assert swing_share(SwingYield(com_error=0.0), swing, 1.3, 0.5) == 1.0  # off
 
 
 # ------------------------------------------------------ initial configuration

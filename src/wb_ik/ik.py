@@ -30,7 +30,7 @@ from .exceptions import IkError
 from .feasibility import UNBOUNDED, FeasibilityReport, JointLimits, feasibility_report
 from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, placement_error,
                          heading_yaw, level_error, update_kinematics)
-from .settings import IkSettings
+from .settings import IkSettings, SwingYield
 from .swing import ContactInterval, ContactSchedule, SwingInterval, SwingTrajectory, swing_trajectory
 
 ROOT_FRAME = "root_joint"
@@ -68,6 +68,16 @@ class IkStep:
     status: str
     residuals: dict[str, float]
     solve_time_s: float
+
+
+def swing_share(rule: SwingYield, interval: SwingInterval, time_s: float, com_error: float) -> float:
+    """Share of the swing weight left at ``time_s`` when the CoM is ``com_error`` [m] off (``SwingYield``)."""
+    if rule.com_error <= 0 or com_error <= rule.com_error:
+        return 1.0
+    share = (rule.com_error / com_error) ** 2
+    progress = (time_s - interval.t_start) / (interval.t_end - interval.t_start)
+    landing = min(max((progress - rule.landing) / (1.0 - rule.landing), 0.0), 1.0)
+    return share + (1.0 - share) * landing
 
 
 @dataclass(frozen=True)
@@ -220,8 +230,8 @@ class WholeBodyIk:
 
         gains = settings.com
         com = com_task(data, v)
-        desired = reference.com_acceleration + gains.kp * (reference.com - data.com[0]) \
-            + gains.kd * (reference.com_velocity - com.rate)
+        com_error = reference.com - data.com[0]
+        desired = reference.com_acceleration + gains.kp * com_error + gains.kd * (reference.com_velocity - com.rate)
         add_cost("com", gains.weight, com.jacobian, desired - com.drift)
 
         gains = settings.angular_momentum
@@ -274,7 +284,8 @@ class WholeBodyIk:
                 feedforward = np.concatenate([sample.acceleration, sample.angular_acceleration])
             error = placement_error(sample.position, sample.rotation, placement)
             desired = feedforward + gains.kp * error + gains.kd * (velocity - terms.rate)
-            add_cost(f"swing:{effector.name}", gains.weight, terms.jacobian[:dim],
+            share = swing_share(settings.swing_yield, interval, time_s, float(np.linalg.norm(com_error)))
+            add_cost(f"swing:{effector.name}", share * gains.weight, terms.jacobian[:dim],
                      (desired - terms.drift)[:dim])
             target_rotations.append(sample.rotation)
 

@@ -15,12 +15,12 @@ from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
 """The repository's ``config/ik.yaml``."""
-IK_REVISION = 3
+IK_REVISION = 4
 """Bumped by any change of the IK's code that changes its motions (a change
 of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
 records made with another revision are not reused. 2: contacts projected
 back onto their anchors after each step; 3: the base takes its share of
-that projection."""
+that projection; 4: the swing task yields to a lagging CoM (``SwingYield``)."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,26 @@ class SwingShape:
 
 
 @dataclass(frozen=True)
+class SwingYield:
+    """How the swing task gives way when the CoM lags its reference.
+
+    The swing weight is above the CoM's so that feet land on their marks; on
+    plans near the kinematic limits that lets a swing pull the CoM tens of
+    millimetres off. Above ``com_error`` the swing weight is scaled by
+    (com_error / error)^2, and from ``landing`` of the swing on it returns
+    linearly to its full value by touch-down.
+
+    Attributes:
+        com_error: CoM error from which the swing yields [m]; 0: never.
+        landing: Fraction of each swing from which the full weight returns,
+            in [0, 1) [-].
+    """
+
+    com_error: float = 0.01
+    landing: float = 0.7
+
+
+@dataclass(frozen=True)
 class InitialSettings:
     """First-order IK of :meth:`WholeBodyIk.initial_configuration`.
 
@@ -168,6 +188,7 @@ class IkSettings:
     contact: ContactGains = field(default_factory=ContactGains)
     limits: LimitSettings = field(default_factory=LimitSettings)
     swing_shape: SwingShape = field(default_factory=SwingShape)
+    swing_yield: SwingYield = field(default_factory=SwingYield)
     initial_configuration: InitialSettings = field(default_factory=InitialSettings)
     feasibility: FeasibilityThresholds = field(default_factory=FeasibilityThresholds)
     robots: dict[str, RobotLimitOverride] = field(default_factory=dict)
@@ -237,6 +258,8 @@ class IkSettings:
                               "position_margin >= 0, horizon > 0, velocity_fraction in (0, 1]")
         if self.swing_shape.clearance < 0 or not 0 < self.swing_shape.lift_fraction <= 0.5:
             raise ConfigError(source, "swing_shape", "clearance >= 0, lift_fraction in (0, 0.5]")
+        if self.swing_yield.com_error < 0 or not 0 <= self.swing_yield.landing < 1:
+            raise ConfigError(source, "swing_yield", "com_error >= 0, landing in [0, 1)")
         init = self.initial_configuration
         if init.max_iterations < 1 or min(init.contact_tolerance, init.com_tolerance, init.step_tolerance,
                                           init.damping) <= 0:
