@@ -243,6 +243,8 @@ def test_ik_comparison_counts_only_plans_every_ik_tracked_and_lists_the_ones_tha
     assert comparison["by_ik"][config.ik] == {"tracked": 2, "com_rms_median_m": 0.0025, "com_rms_max_m": 0.004}
     assert comparison["by_ik"]["r0-test"]["tracked"] == 1
     assert comparison["differ"] == [("simple", 0, "CWC", {config.ik: (True, 0.004), "r0-test": (False, 0.012)})]
+    alone = compare_ik(records, config, iks=[config.ik[:3]])  # one IK: every plan it tracked
+    assert alone["plans"] == 3 and list(alone["by_ik"]) == [config.ik] and alone["differ"] == []
 
 
 def test_status_and_ik_comparison_commands_print_from_the_records_and_write_nothing(tmp_path, capsys):

@@ -5,7 +5,7 @@
     python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2]
     python -m centroidal_lpg.experiments summarize        # debris.json from the records so far
     python -m centroidal_lpg.experiments status           # the same table, printed only
-    python -m centroidal_lpg.experiments compare-ik       # the IKs of the records, on the same plans
+    python -m centroidal_lpg.experiments compare-ik [--ik r3 --ik r4]  # the records' IKs on the same plans
     python -m centroidal_lpg.experiments figures [--quick]
     python -m centroidal_lpg.experiments readme           # README.md from the saved results
     python -m centroidal_lpg.experiments paper [--quick]  # all of the above + README.md
@@ -132,7 +132,7 @@ def print_ik_comparison(args: argparse.Namespace, out: Path) -> None:
     """The IK fingerprints of the records of this code's OCP config, on the plans all of them tracked."""
     from .debris_run import compare_ik, read_records
 
-    comparison = compare_ik(read_records(out / "debris_records.jsonl"), _debris_config(args))
+    comparison = compare_ik(read_records(out / "debris_records.jsonl"), _debris_config(args), args.ik or ())
     print(f"{comparison['plans']} OCP successes tracked by every IK")
     print("| IK | tracked | CoM RMS median [mm] | CoM RMS max [mm] |\n|---|---|---|---|")
     for ik, row in comparison["by_ik"].items():
@@ -196,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-ik", action="store_true", help="debris: centroidal only")
     parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
     parser.add_argument("--skip-debris", action="store_true", help="paper: summarize the debris records so far")
+    parser.add_argument("--ik", action="append", help="compare-ik: an IK fingerprint prefix to compare "
+                        "(e.g. r3; repeat it; default all)")
     parser.add_argument("--out", type=Path, default=None, help="output folder")
     parser.add_argument("--repeats", type=int, default=None, help="Table I: timed solves per cell (default 3, quick 1)")
     parser.add_argument("--phases", default=None, help="Fig. 10: phase counts, e.g. 3,9,21,41")

@@ -21,7 +21,7 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
@@ -454,11 +454,16 @@ def summarize(records: list[dict], requested: int | None = None) -> dict[str, An
     return summary
 
 
-def compare_ik(records: list[dict], config: DebrisConfig) -> dict[str, Any]:
+def compare_ik(records: list[dict], config: DebrisConfig, iks: Sequence[str] = ()) -> dict[str, Any]:
     """The IKs of the records that share ``config``'s OCPs, on the plans they all tracked.
 
     Records of the same crossing and solver config but another IK track the
     same stored solutions, so their IK fields compare the IKs alone.
+
+    Args:
+        records: Records of any configs.
+        config: Whose OCPs (``solver_key``) the plans must come from.
+        iks: Prefixes of the IK fingerprints to compare (e.g. ``r3``); all by default.
 
     Returns:
         ``plans`` (OCP successes every IK tracked), per IK fingerprint
@@ -471,6 +476,8 @@ def compare_ik(records: list[dict], config: DebrisConfig) -> dict[str, Any]:
         if {**record.get("config", {}), "ik": None} != config.solver_key:
             continue
         ik = record["config"]["ik"]
+        if iks and not any(ik.startswith(prefix) for prefix in iks):
+            continue
         for formulation, result in record["results"].items():
             if result.get("ocp_success") and "ik_success" in result:
                 latest.setdefault((record["set"], record["seed"], formulation), {})[ik] = result
