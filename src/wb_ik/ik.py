@@ -233,6 +233,7 @@ class WholeBodyIk:
         com_error = reference.com - data.com[0]
         desired = reference.com_acceleration + gains.kp * com_error + gains.kd * (reference.com_velocity - com.rate)
         add_cost("com", gains.weight, com.jacobian, desired - com.drift)
+        com_lag = float(np.linalg.norm(com_error))
 
         gains = settings.angular_momentum
         if gains.weight > 0:  # skip the momentum matrix products when the task is off
@@ -284,7 +285,7 @@ class WholeBodyIk:
                 feedforward = np.concatenate([sample.acceleration, sample.angular_acceleration])
             error = placement_error(sample.position, sample.rotation, placement)
             desired = feedforward + gains.kp * error + gains.kd * (velocity - terms.rate)
-            share = swing_share(settings.swing_yield, interval, time_s, float(np.linalg.norm(com_error)))
+            share = swing_share(settings.swing_yield, interval, time_s, com_lag)
             add_cost(f"swing:{effector.name}", share * gains.weight, terms.jacobian[:dim],
                      (desired - terms.drift)[:dim])
             target_rotations.append(sample.rotation)
