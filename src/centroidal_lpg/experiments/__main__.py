@@ -63,10 +63,22 @@ def run_table1(args: argparse.Namespace, out: Path):
     return cells
 
 
+def _requested(args: argparse.Namespace) -> int:
+    """Debris scenarios per set the command asks for."""
+    return args.n or (QUICK_DEBRIS if args.quick else 1000)
+
+
+def _made(records: list[dict], config, requested: int) -> list[dict]:
+    """The records of ``config`` among the first ``requested`` seeds of each set."""
+    from .debris_run import matching
+
+    return [r for r in matching(records, config) if r["seed"] < requested]
+
+
 def run_table2(args: argparse.Namespace, out: Path) -> dict:
     from .debris_run import read_records, run_debris
 
-    count = args.n or (QUICK_DEBRIS if args.quick else 1000)
+    count = _requested(args)
     records_path = out / "debris_records.jsonl"
     start = time.perf_counter()
     run_debris(count, records_path, _debris_config(args), workers=args.workers, resume=not args.no_resume)
@@ -82,11 +94,11 @@ def _debris_config(args: argparse.Namespace):
 
 def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict]) -> dict:
     """debris.json from the records made with this command's debris config."""
-    from .debris_run import matching, summarize
+    from .debris_run import summarize
     from .report import table2_markdown
 
     config = _debris_config(args)
-    made = [r for r in matching(records, config) if r["seed"] < requested]
+    made = _made(records, config, requested)
     if records and not made:
         # e.g. records of another IK revision or OCP weights: keep the debris.json they gave, say why
         ours = config.key
@@ -118,14 +130,13 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
 
 def print_status(args: argparse.Namespace, out: Path) -> None:
     """Table II of the records made with this code's debris config so far; writes nothing."""
-    from .debris_run import matching, read_records, summarize
+    from .debris_run import read_records, summarize
     from .report import table2_markdown
 
-    requested = args.n or (QUICK_DEBRIS if args.quick else 1000)
-    made = [r for r in matching(read_records(out / "debris_records.jsonl"), _debris_config(args))
-            if r["seed"] < requested]
+    config, requested = _debris_config(args), _requested(args)
+    made = _made(read_records(out / "debris_records.jsonl"), config, requested)
     print(table2_markdown(summarize(made, requested)))
-    print(f"{len(made)} crossings of {2 * requested} (IK {_debris_config(args).ik})")
+    print(f"{len(made)} crossings of {2 * requested} (IK {config.ik})")
 
 
 def print_ik_comparison(args: argparse.Namespace, out: Path) -> None:
@@ -174,8 +185,7 @@ def run_paper(args: argparse.Namespace) -> None:
     out = _out(args)
     cells = run_table1(args, out)
     if args.skip_debris:
-        requested = args.n or (QUICK_DEBRIS if args.quick else 1000)
-        debris = write_summary(args, out, requested, read_records(out / "debris_records.jsonl"))
+        debris = write_summary(args, out, _requested(args), read_records(out / "debris_records.jsonl"))
     else:
         debris = run_table2(args, out)
     run_figures(args, out, cells)
@@ -216,8 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "summarize":
         from .debris_run import read_records
 
-        write_summary(args, out, args.n or (QUICK_DEBRIS if args.quick else 1000),
-                      read_records(out / "debris_records.jsonl"))
+        write_summary(args, out, _requested(args), read_records(out / "debris_records.jsonl"))
     elif args.command == "status":
         print_status(args, out)
     elif args.command == "compare-ik":

@@ -112,6 +112,10 @@ class DebrisConfig:
         """``key`` without the IK: what decides the OCPs' solutions."""
         return {**self.key, "ik": None}
 
+    def solves_like(self, record: dict[str, Any]) -> bool:
+        """``record`` was made with this config's OCPs, whatever its IK."""
+        return {**record.get("config", {}), "ik": None} == self.solver_key
+
     @property
     def solver_digest(self) -> str:
         """Digest of ``solver_key``: the name of the folder of the solutions
@@ -330,7 +334,7 @@ def _run_item(item: tuple[str, int] | dict[str, Any]) -> dict[str, Any]:
 
 def retrackable(record: dict[str, Any], config: DebrisConfig, solutions: Path) -> bool:
     """``record`` differs from ``config`` only by its IK, and every OCP success of it is stored."""
-    return ({**record.get("config", {}), "ik": None} == config.solver_key and config.with_ik
+    return (config.solves_like(record) and config.with_ik
             and all((solutions / solution_name(record["set"], record["seed"], formulation)).is_file()
                     for formulation, result in record["results"].items() if result.get("ocp_success")))
 
@@ -473,23 +477,21 @@ def compare_ik(records: list[dict], config: DebrisConfig, iks: Sequence[str] = (
     """
     latest: dict[tuple[str, int, str], dict[str, dict]] = {}
     for record in records:
-        if {**record.get("config", {}), "ik": None} != config.solver_key:
-            continue
-        ik = record["config"]["ik"]
-        if iks and not any(ik.startswith(prefix) for prefix in iks):
+        ik = record.get("config", {}).get("ik")
+        if not config.solves_like(record) or (iks and not any(ik.startswith(prefix) for prefix in iks)):
             continue
         for formulation, result in record["results"].items():
             if result.get("ocp_success") and "ik_success" in result:
                 latest.setdefault((record["set"], record["seed"], formulation), {})[ik] = result
-    iks = sorted({ik for results in latest.values() for ik in results})
-    common = {plan: results for plan, results in latest.items() if len(results) == len(iks)}
+    compared = sorted({ik for results in latest.values() for ik in results})
+    common = {plan: results for plan, results in latest.items() if len(results) == len(compared)}
     by_ik = {}
-    for ik in iks:
+    for ik in compared:
         rms = np.array([results[ik]["ik_com_rms_m"] for results in common.values()])
         by_ik[ik] = {"tracked": sum(bool(results[ik]["ik_success"]) for results in common.values()),
                      "com_rms_median_m": float(np.median(rms)) if len(rms) else None,
                      "com_rms_max_m": float(rms.max()) if len(rms) else None}
-    differ = [(*plan, {ik: (bool(results[ik]["ik_success"]), results[ik]["ik_com_rms_m"]) for ik in iks})
+    differ = [(*plan, {ik: (bool(results[ik]["ik_success"]), results[ik]["ik_com_rms_m"]) for ik in compared})
               for plan, results in sorted(common.items())
               if len({bool(result["ik_success"]) for result in results.values()}) > 1]
     return {"plans": len(common), "by_ik": by_ik, "differ": differ}
