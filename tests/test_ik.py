@@ -73,6 +73,13 @@ def test_settings_file_loads_and_bad_values_are_rejected(tmp_path):
         assert error.value.key == key
 
 
+def test_the_dataclass_defaults_are_the_shipped_settings():
+    # a YAML that omits a section falls back to these defaults: they must not
+    # silently differ from config/ik.yaml (robot overrides are the file's own)
+    shipped = IkSettings.from_yaml()
+    assert dataclasses.replace(IkSettings(), robots=shipped.robots) == shipped
+
+
 def test_the_swing_yields_to_a_lagging_com_and_has_its_weight_back_by_touch_down():
     rule = SwingYield(com_error=0.01, landing=0.7)
     swing = SwingInterval("left_sole", 1.0, 2.0, None, None)

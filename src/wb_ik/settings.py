@@ -184,7 +184,7 @@ class IkSettings:
     angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(0.0, 0.0, 10.0))
     trunk: TaskGains = field(default_factory=lambda: TaskGains(10.0, 100.0, 20.0))
     posture: TaskGains = field(default_factory=lambda: TaskGains(0.1, 25.0, 10.0))
-    swing: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 900.0, 60.0))
+    swing: TaskGains = field(default_factory=lambda: TaskGains(10000.0, 900.0, 60.0))
     contact: ContactGains = field(default_factory=ContactGains)
     limits: LimitSettings = field(default_factory=LimitSettings)
     swing_shape: SwingShape = field(default_factory=SwingShape)
