@@ -385,11 +385,13 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     todo = [stored.get(item, item) for item in items if item not in done]
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with records_path.open("a") as sink, get_context("spawn").Pool(workers, _init_worker, (config, solutions)) as pool:
+    with get_context("spawn").Pool(workers, _init_worker, (config, solutions)) as pool:
         bar = tqdm(total=len(todo), desc="debris", unit="scenario", disable=not progress)
         for record in pool.imap_unordered(_run_item, todo):
-            sink.write(json.dumps(record) + "\n")
-            sink.flush()
+            # reopened per record: a long run must survive git replacing the committed file
+            # (checkout, stash), which would leave an open handle writing to a deleted inode
+            with records_path.open("a") as sink:
+                sink.write(json.dumps(record) + "\n")
             done[(record["set"], record["seed"])] = record
             bar.update(1)
         bar.close()
