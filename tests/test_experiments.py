@@ -266,3 +266,24 @@ def test_status_and_ik_comparison_commands_print_from_the_records_and_write_noth
     assert "3 OCP successes tracked by every IK" in printed
     assert f"differs: simple 0 CWC: r0-test failed (12.00 mm), {config.ik} tracked (1.00 mm)" in printed
     assert sorted(path.name for path in tmp_path.iterdir()) == ["debris_records.jsonl"]
+
+
+def test_summarize_command_writes_the_summary_and_the_distributions_figure_the_readme_shows(tmp_path):
+    import json
+
+    from centroidal_lpg.experiments.__main__ import main
+    from centroidal_lpg.experiments.report import write_readme
+
+    config = DebrisConfig()
+    results = {f: {"ocp_success": True, "ik_success": True, "ik_com_rms_m": 0.001 * (i + 1), "solve_s": 1.0 + i}
+               for i, f in enumerate(FORMULATIONS)}
+    lines = [{"set": s, "seed": seed, "config": config.key, "results": results}
+             for s in ("simple", "difficult") for seed in range(3)]
+    (tmp_path / "debris_records.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+    assert main(["summarize", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "debris.json").read_text())
+    assert summary["_meta"]["n_per_set"] == {"simple": 3, "difficult": 3}
+    figure = tmp_path / "table2_distributions.png"
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    readme = write_readme(tmp_path, None, summary, []).read_text()
+    assert "![Table II: solve times and IK CoM errors of the OCP successes](table2_distributions.png)" in readme

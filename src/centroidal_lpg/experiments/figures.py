@@ -1,6 +1,6 @@
 """Fig. 9 (forces against wrench on Exp. 1), Fig. 10 (time per iteration
-against phases) and Fig. 11 (CoM in the right-foot frame with and without
-the log-pdf term, Exp. 2)."""
+against phases), Fig. 11 (CoM in the right-foot frame with and without
+the log-pdf term, Exp. 2) and the distributions behind Table II."""
 
 from __future__ import annotations
 
@@ -55,6 +55,52 @@ def plot_fig10(rows: list[dict[str, Any]], path: Path) -> Path:
     ax.set_title("Fig. 10: time per iteration against phases (flat walks, 10 intervals/s)")
     ax.grid(alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _cdf(ax, values: list[float], total: int, style: str, color: str, label: str) -> None:
+    """Empirical CDF of ``values`` as a share of ``total`` (missing values never reach 1)."""
+    ax.step(np.sort(values), np.arange(1, len(values) + 1) / total, style, color=color, where="post", label=label)
+
+
+def plot_table2(records: list[dict[str, Any]], path: Path, com_rms_max: float = 0.01) -> Path:
+    """Distributions behind Table II's rates, per set and formulation.
+
+    Left: solve time [s] of the OCP successes (empirical CDF). Right: the
+    IK's CoM RMS error [mm] on them, with the feasibility threshold.
+
+    Args:
+        records: Debris records (``debris_run`` JSON lines) of one config.
+        path: PNG to write.
+        com_rms_max: The IK's CoM RMS threshold [m] (config/ik.yaml).
+    """
+    plt = _pyplot()
+    fig, (times_ax, com_ax) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for formulation, color in (("FWC", "tab:blue"), ("CWC", "tab:orange"), ("LWC", "tab:green")):
+        for debris_set, style in (("simple", "-"), ("difficult", "--")):
+            solved = [r["results"][formulation] for r in records
+                      if r["set"] == debris_set and r["results"].get(formulation, {}).get("ocp_success")]
+            if not solved:
+                continue
+            label = f"{formulation} {debris_set} (n = {len(solved)})"
+            _cdf(times_ax, [x["solve_s"] for x in solved], len(solved), style, color, label)
+            _cdf(com_ax, [1e3 * x["ik_com_rms_m"] for x in solved if x.get("ik_com_rms_m") is not None],
+                 len(solved), style, color, label)
+    com_ax.axvline(1e3 * com_rms_max, color="k", lw=1)
+    com_ax.text(1e3 * com_rms_max, 0.5, "IK threshold ", rotation=90, va="center", ha="right")
+    times_ax.set_xscale("log")
+    times_ax.set_xticks([1, 2, 5, 10, 20, 50, 100], labels=["1", "2", "5", "10", "20", "50", "100"])
+    times_ax.minorticks_off()
+    times_ax.set_xlabel("OCP solve time [s] (log)")
+    com_ax.set_xlabel("IK CoM RMS error [mm]")
+    for ax in (times_ax, com_ax):
+        ax.set_ylabel("share of the OCP successes")
+        ax.grid(alpha=0.3)
+    times_ax.legend(fontsize=8)
+    fig.suptitle(f"Table II: debris crossings ({len(records)} records)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

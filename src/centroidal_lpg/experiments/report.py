@@ -15,7 +15,8 @@ FIGURES = [("fig2", "Fig. 2: kinematic proxy (proxy_learning)"), ("fig3", "Fig. 
            ("fig8", "Fig. 8: CWC approximation (centroidal_lpg.cwc.figure)"),
            ("fig9", "Fig. 9: forces vs wrench control on Exp. 1"),
            ("fig10", "Fig. 10: time per iteration vs number of phases"),
-           ("fig11", "Fig. 11: CoM in the right-foot frame with / without the log-pdf term (Exp. 2)")]
+           ("fig11", "Fig. 11: CoM in the right-foot frame with / without the log-pdf term (Exp. 2)"),
+           ("table2", "Table II: solve times and IK CoM errors of the OCP successes")]
 
 
 def _percent(value: float | None) -> str:
