@@ -125,10 +125,11 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
     path.write_text(json.dumps(summary, indent=2))
     print(table2_markdown(summary))
     print(f"wrote {path}")
-    from .debris_run import _ik_settings
+    from wb_ik import IkSettings
+
     from .figures import plot_table2
 
-    threshold = _ik_settings().feasibility.com_rms_max
+    threshold = IkSettings.from_yaml().feasibility.com_rms_max
     print(f"wrote {plot_table2(records, out / 'table2_distributions.png', threshold)}")
     return summary
 

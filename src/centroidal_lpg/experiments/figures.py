@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from ..contacts import ContactSequence
+from .debris import RANGES
+from .debris_run import FORMULATIONS
 
 
 def _pyplot():
@@ -66,7 +68,7 @@ def _cdf(ax, values: list[float], total: int, style: str, color: str, label: str
     ax.step(np.sort(values), np.arange(1, len(values) + 1) / total, style, color=color, where="post", label=label)
 
 
-def plot_table2(records: list[dict[str, Any]], path: Path, com_rms_max: float = 0.01) -> Path:
+def plot_table2(records: list[dict[str, Any]], path: Path, com_rms_max: float) -> Path:
     """Distributions behind Table II's rates, per set and formulation.
 
     Left: solve time [s] of the OCP successes (empirical CDF). Right: the
@@ -79,8 +81,8 @@ def plot_table2(records: list[dict[str, Any]], path: Path, com_rms_max: float = 
     """
     plt = _pyplot()
     fig, (times_ax, com_ax) = plt.subplots(1, 2, figsize=(12, 4.5))
-    for formulation, color in (("FWC", "tab:blue"), ("CWC", "tab:orange"), ("LWC", "tab:green")):
-        for debris_set, style in (("simple", "-"), ("difficult", "--")):
+    for formulation, color in zip(FORMULATIONS, ("tab:blue", "tab:orange", "tab:green")):
+        for debris_set, style in zip(RANGES, ("-", "--")):
             solved = [r["results"][formulation] for r in records
                       if r["set"] == debris_set and r["results"].get(formulation, {}).get("ocp_success")]
             if not solved:
