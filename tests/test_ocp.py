@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+import yaml
 
 from centroidal_lpg.cwc import build_quadratic_cwc, force_distribution
 from centroidal_lpg.dynamics import G0, GRAVITY
 from centroidal_lpg.exceptions import ConfigError, PlanError
 from centroidal_lpg.mpc import RecedingHorizon
 from centroidal_lpg.ocp import CentroidalOcp, OcpSettings, build_grid, initial_state
+from centroidal_lpg.ocp.settings import DEFAULT_PATH
 
 INTERVALS = 40
 
@@ -324,6 +328,31 @@ def test_weights_are_finite_and_non_negative():
         for bad in (-1.0, float("nan"), float("inf"), "10", True):
             with pytest.raises(ConfigError, match=name):
                 OcpSettings(**{name: bad})
+
+
+def test_the_dataclass_defaults_are_the_shipped_settings():
+    # code builds OcpSettings() directly and from_yaml fills omitted keys with
+    # these defaults: they must not silently differ from config/ocp.yaml
+    shipped = yaml.safe_load(DEFAULT_PATH.read_text())
+    assert set(shipped) == {item.name for item in dataclasses.fields(OcpSettings)}
+    assert OcpSettings.from_yaml() == OcpSettings()
+
+
+def test_a_missing_or_malformed_settings_file_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="no such file"):
+        OcpSettings.from_yaml(tmp_path / "missing.yaml")
+    path = tmp_path / "ocp.yaml"
+    for text, key in [("control: [wrench", "file"), ("- control: wrench", "file"),
+                      ("wieght_proxy: 1.0", "wieght_proxy"), ("weight_proxy: -1.0", "weight_proxy"),
+                      ("tolerance: 1e-4", "tolerance"),  # YAML 1.1 reads a float without a dot as a string
+                      ("max_iterations: 2.5", "max_iterations"), ("compiled: 1", "compiled"),
+                      ("proxy_nodes: Gauss", "proxy_nodes"), ("control: force", "control")]:
+        path.write_text(text)
+        with pytest.raises(ConfigError) as error:
+            OcpSettings.from_yaml(path)
+        assert (error.value.path, error.value.key) == (str(path), key), text
+    path.write_text("weight_proxy: 3.0")
+    assert OcpSettings.from_yaml(path, control="forces") == OcpSettings(weight_proxy=3.0, control="forces")
 
 
 def test_an_ocp_on_fewer_effectors_is_smaller_with_the_same_optimum(robot, sequence, force_ocp, force_solution):

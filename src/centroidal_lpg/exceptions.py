@@ -40,12 +40,14 @@ class ConfigError(LpgError):
     Attributes:
         path: File the value came from.
         key: Offending key.
+        reason: What is wrong with it.
     """
 
     def __init__(self, path: str, key: str, message: str) -> None:
         super().__init__(f"{path}: {key}: {message}")
         self.path = path
         self.key = key
+        self.reason = message
 
 
 class SolverError(LpgError):

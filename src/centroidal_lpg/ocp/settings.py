@@ -11,6 +11,8 @@ import yaml
 from ..exceptions import ConfigError
 from ..robot import CONFIG_DIR
 
+DEFAULT_PATH = CONFIG_DIR / "ocp.yaml"
+"""The repository's ``config/ocp.yaml``."""
 CONTROLS = ("forces", "wrench")
 SOLVERS = ("fatrop", "ipopt")
 TUNED_ALPHA = "tuned"
@@ -19,6 +21,12 @@ TUNED_ALPHA = "tuned"
 def _is_number(value: Any) -> bool:
     """A real number, not a bool (YAML's ``yes`` would otherwise be 1)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+_KINDS = {"float": _is_number, "int": lambda value: isinstance(value, int) and not isinstance(value, bool),
+          "str": lambda value: isinstance(value, str), "bool": lambda value: isinstance(value, bool)}
+"""Type checks of the fields with a plain annotation (``from __future__
+import annotations`` keeps it a string); the others are checked by value."""
 
 
 @dataclass(frozen=True)
@@ -125,6 +133,11 @@ class OcpSettings:
     keep_total_duration: bool = False
 
     def __post_init__(self) -> None:
+        for item in fields(self):
+            check = _KINDS.get(item.type)
+            value = getattr(self, item.name)
+            if check is not None and not check(value):
+                raise ConfigError("OcpSettings", item.name, f"{value!r} is not a {item.type}")
         if self.duration_bounds is not None:
             bounds = tuple(float(b) for b in self.duration_bounds)
             if len(bounds) != 2 or not 0.0 < bounds[0] <= bounds[1] < float("inf"):
@@ -141,6 +154,8 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "wrench_cone", f"'{self.wrench_cone}' is not quadratic/linear")
         if self.proxy_mode not in ("product", "min"):
             raise ConfigError("OcpSettings", "proxy_mode", f"'{self.proxy_mode}' is not product/min")
+        if self.proxy_nodes not in ("gauss", "midpoint"):
+            raise ConfigError("OcpSettings", "proxy_nodes", f"'{self.proxy_nodes}' is not gauss/midpoint")
         if self.cwc_alpha != TUNED_ALPHA and not (_is_number(self.cwc_alpha) and 0.0 < self.cwc_alpha <= 1.0):
             raise ConfigError("OcpSettings", "cwc_alpha", f"{self.cwc_alpha!r} is neither in (0, 1] nor '{TUNED_ALPHA}'")
         for weight in fields(self):
@@ -167,13 +182,31 @@ class OcpSettings:
         return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
 
     @classmethod
-    def from_yaml(cls, path: Path | str = CONFIG_DIR / "ocp.yaml", **overrides: Any) -> "OcpSettings":
-        """Settings from a YAML file (unknown keys are an error), then overrides."""
+    def from_yaml(cls, path: Path | str = DEFAULT_PATH, **overrides: Any) -> "OcpSettings":
+        """Settings from a YAML file, then ``overrides``; omitted keys keep the
+        dataclass defaults (which equal ``config/ocp.yaml``).
+
+        Raises:
+            ConfigError: Missing or unparsable file, not a mapping, unknown
+                key or invalid value (named with the file).
+        """
         path = Path(path)
-        data = yaml.safe_load(path.read_text()) if path.is_file() else {}
+        if not path.is_file():
+            raise ConfigError(str(path), "file", "no such file")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as error:
+            raise ConfigError(str(path), "file", f"not YAML: {error}") from None
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ConfigError(str(path), "file", f"must be a mapping of settings, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:
             raise ConfigError(str(path), ", ".join(sorted(unknown)), "unknown setting")
         data.update(overrides)
-        return cls(**data)
+        try:
+            return cls(**data)
+        except ConfigError as error:
+            raise ConfigError(str(path), error.key, error.reason) from None

@@ -72,7 +72,7 @@ class ReplannerFactory:
         robot: The robot.
         sequence: Contact sequence of the runs.
         horizon: Window length [s].
-        settings: OCP settings (default: ``config/ocp.yaml`` or the defaults).
+        settings: OCP settings (default: ``config/ocp.yaml``).
     """
 
     def __init__(self, robot: RobotModel, sequence: ContactSequence, horizon: float = 2.0,

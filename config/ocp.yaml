@@ -1,0 +1,33 @@
+# Centroidal OCP (src/centroidal_lpg/ocp, paper eq. 20): the settings the lpg node, `make demo`
+# and the benchmarks read through OcpSettings.from_yaml(). Every key is an OcpSettings field
+# (its docstring explains each one); the dataclass defaults equal this file
+# (tests/test_ocp.py). The Table II (debris) runs set their own weights: DebrisConfig.
+# Write floats with a dot and a signed exponent (1.0e+4): YAML 1.1 reads 1e4 and 1.0e4 as strings.
+control: forces                  # point forces in Lorentz cones; `wrench`: the 6D wrench in the quadratic CWC
+wrench_cone: quadratic           # `linear`: the double-description LWC (Table II)
+linear_cone_rows: 160            # facet rows per phase reserved for `linear`
+cwc_alpha: 0.3                   # inner scaling of the quadratic CWC, or `tuned` (per phase)
+cone_smoothing: 1.0e-2           # epsilon of the smooth cones [weight units]
+# cost weights (>= 0); the robot's weight m g is the unit of forces
+weight_com_acceleration: 10.0    # ||ddc||^2
+weight_angular_momentum_rate: 10.0  # ||dL/m||^2
+weight_angular_momentum: 0.0     # ||L/m||^2
+weight_proxy: 1.0                # -sum log p(c)
+weight_force_regularization: 1.0e-2  # sum ||f||^2 (forces only)
+weight_control_rate: 1.0e-3      # ||du/dt||^2
+weight_rest: 1.0e+4              # at rest after the sequence (eq. 20e)
+proxy_mode: product              # eq. 12; `min`
+proxy_nodes: midpoint            # `gauss`: on the Gauss-Legendre nodes
+# transcription
+intervals_per_second: 10.0
+min_intervals_per_phase: 2
+quadrature_nodes: 3
+duration_bounds: null            # [low, high] x nominal: phase durations optimised (offline only)
+keep_total_duration: false
+# solver
+solver: fatrop                   # `ipopt`
+max_iterations: 200
+tolerance: 1.0e-4
+barrier_init: null               # null: OcpSettings.initial_barrier (3e-3 forces/fatrop, else 1e-3)
+barrier_init_warm: 1.0e-5
+compiled: false                  # C-compiled NLP functions (the nodes' `compiled` parameter)
