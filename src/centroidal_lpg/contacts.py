@@ -93,6 +93,10 @@ class ContactPatch:
         transform[:3, 3] = self.position_world
         return transform
 
+    def points_world(self, points_local: np.ndarray) -> np.ndarray:
+        """World positions [m] of points given in the contact frame, shape (P, 3)."""
+        return np.asarray(points_local) @ np.asarray(self.rotation_world).T + self.position_world
+
     def with_default_friction(self, mu: float) -> "ContactPatch":
         """Copy with ``friction_coefficient`` set to ``mu`` where it is 0."""
         if self.friction_coefficient > 0.0:
@@ -235,7 +239,7 @@ def validate_sequence(sequence: ContactSequence, effector_names: Sequence[str],
                                 f"unknown effector '{patch.effector}'; this robot has "
                                 f"{', '.join(effector_names)}", phase=index, field=where + ".effector")
             if patch.effector in seen:
-                raise PlanError("bad_field", f"effector '{patch.effector}' listed twice",
+                raise PlanError("duplicate_effector", f"effector '{patch.effector}' listed twice",
                                 phase=index, field=where + ".effector")
             seen.add(patch.effector)
             _check_finite(np.ravel(patch.position_world), where + ".placement.position", index)

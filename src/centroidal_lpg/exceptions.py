@@ -14,7 +14,12 @@ class PlanError(LpgError):
         reason: Machine-readable kind (``empty_plan``, ``non_finite``,
             ``bad_duration``, ``unknown_effector``, ``bad_quaternion``,
             ``unreachable``, ``no_contact``, ``too_many_phases``,
-            ``unknown_robot``, ``bad_friction``, ``bad_field``).
+            ``unknown_robot``, ``bad_friction``, ``bad_field``; and, from
+            the admission of a running suite (:mod:`..admission`),
+            ``message_too_large``, ``string_too_long``, ``too_many_contacts``,
+            ``duplicate_effector``, ``short_duration``, ``bad_normal``,
+            ``too_many_switches``, ``ocp_prepare_failed``, ``stance_mismatch``,
+            ``wrong_robot``, ``bad_frame``, ``duplicate_plan_id``).
         phase: Index of the offending phase, or None for plan-wide errors.
         field: Dotted path of the offending field, e.g. ``contacts[1].placement``.
     """

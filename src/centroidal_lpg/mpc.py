@@ -84,6 +84,11 @@ def tail(trajectory: CentroidalTrajectory, time_s: float) -> CentroidalTrajector
                                 forces, trajectory.mass, trajectory.plan_id)
 
 
+def horizon_intervals(settings: OcpSettings, horizon_s: float) -> int:
+    """Shooting intervals of a receding horizon of ``horizon_s`` [s]."""
+    return max(4, int(round(settings.intervals_per_second * horizon_s)))
+
+
 class RecedingHorizon:
     """The LPG in receding horizon.
 
@@ -108,7 +113,7 @@ class RecedingHorizon:
         self.robot = robot
         self.settings = settings
         self.horizon_s = float(horizon_s)
-        count = intervals or max(4, int(round(settings.intervals_per_second * horizon_s)))
+        count = intervals or horizon_intervals(settings, horizon_s)
         self.ocp = CentroidalOcp(robot, settings, count)
         # every tick after the first warm-starts: build that solver (and the
         # compiled force distribution) now, not in the first ticks

@@ -13,6 +13,7 @@ from ..exceptions import PlanError
 from .conversions import time_to_msg
 
 TOPIC_PLAN = "contact_plan"
+TOPIC_PLAN_RECEIVED = "contact_plan/received"
 TOPIC_SEQUENCE = "contact_sequence"
 TOPIC_TRAJECTORY = "centroidal_trajectory"
 TOPIC_REFERENCE = "centroidal_reference"
@@ -23,9 +24,10 @@ TOPIC_IK_STATE = "ik/centroidal_state"
 TOPIC_BASE_POSE = "ik/base_pose"
 TOPIC_STATUS = "lpg/status"
 
-QOS_PLAN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+QOS_PLAN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-"""contact_plan: reliable + volatile, so `ros2 topic pub` (volatile) reaches it."""
+"""contact_plan: reliable + volatile, so `ros2 topic pub` (volatile) reaches it; deep, so
+that a burst of plans waits in the queue instead of being dropped."""
 
 QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

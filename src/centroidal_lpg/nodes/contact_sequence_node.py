@@ -1,115 +1,225 @@
-"""contact_sequence node: takes contact plans (a scenario file at start, or
-messages on ``contact_plan``), validates and times them, republishes them on
+"""contact_sequence node: admits contact plans (a scenario file at start, or
+messages on ``contact_plan``), times them, publishes them on
 ``contact_sequence`` (reliable, transient_local, depth 1).
 
-Timing rule: an accepted plan starts at ``header.stamp`` of the published
-ContactSequence, which is the node's clock when it accepted the plan plus
-``start_delay``, or the plan's own ``header.stamp`` when that is later (to
-schedule a plan).
-The lpg node switches to it at its first tick at or after that stamp.
+It is the only subscriber of ``contact_plan``, so a publisher that sends
+once as soon as it matches a subscriber (``ros2 topic pub --once``) always
+reaches it; each plan is republished as received, byte for byte, on
+``contact_plan/received`` for the recorder.
 
-A rejected plan gets an ERROR on ``lpg/status`` (source ``contact_sequence``,
-``error_reason`` / ``error_phase`` / ``error_field``) and in the log; the
-active plan stays active.
+Every received plan gets exactly one answer on ``lpg/status`` (source
+``contact_sequence``, ``plan_id`` = the plan's own id, or the assigned one):
+
+* ``OK``, ``error_reason = accepted``: published, starts at ``plan_time``'s
+  origin given in the message (``header.stamp`` of the ContactSequence);
+* ``ERROR``, ``error_reason`` = why, with ``error_phase`` / ``error_field``;
+  the running plan stays active;
+* ``WARN``, ``error_reason = superseded``: a newer valid plan arrived in the
+  same batch (plans are taken in batches every 20 ms); the message names it.
+
+Admission (:mod:`centroidal_lpg.admission`): bounded message size, counts
+and strings first, then the plan's form, then the running suite's rules,
+then the bridging rule: a plan starts where the robot stands.
+
+Timing rule: a plan asks to start at the node's clock when it is admitted
+plus ``start_delay``, or at its own ``header.stamp`` when that is later;
+the bridging rule may move the start later (to the end of a step in
+progress). The lpg node switches to it at its first tick at or after that
+stamp.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
+import threading
+import traceback
 
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
 from lpg_msgs.msg import ContactPlan, SolverStatus
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 
-from ..contacts import ContactSequence, validate_sequence
+from ..admission import AdmissionLimits, ConeCheck, RunningPlan, admit, bridge
+from ..contacts import ContactSequence
 from ..exceptions import ConfigError, PlanError
+from ..mpc import horizon_intervals
+from ..ocp import OcpSettings
 from ..robot import load_robot_config
 from ..scenario import scenario_data, sequence_from_dict
-from .common import (CountingNode, QOS_LATCHED, QOS_PLAN, QOS_STREAM, TOPIC_PLAN, TOPIC_SEQUENCE, TOPIC_STATUS,
-                     now_s, plan_error_status, status_msg)
-from .conversions import plan_from_msg, sequence_to_msg, time_from_msg
+from .common import (CountingNode, QOS_LATCHED, QOS_PLAN, QOS_STREAM, TOPIC_PLAN, TOPIC_PLAN_RECEIVED,
+                     TOPIC_SEQUENCE, TOPIC_STATUS, now_s, plan_error_status, status_msg)
+from .conversions import check_plan_bounds, plan_from_msg, sequence_to_msg, time_from_msg
 
 SOURCE = "contact_sequence"
+BATCH_PERIOD_S = 0.02
+"""How often queued plans are admitted [s] (steady clock, sim time or not)."""
+BATCH_SIZE = 64
+"""Most plans admitted in one batch: the subscription keeps being served in a flood."""
 
 
 class ContactSequenceNode(CountingNode):
-    """Validates contact plans and publishes them as timed sequences.
+    """Admits contact plans and publishes them as timed sequences.
 
     Parameters (ROS):
-        robot (str): Robot used when a plan leaves ``robot`` empty [talos].
-        scenario (str): Scenario name or YAML path published at start ('' = none).
+        robot (str): The robot the suite runs [talos]; a plan naming another is refused.
+        scenario (str): Scenario name or YAML path admitted at start ('' = none).
         world_frame (str): ``header.frame_id`` of the sequences [world].
-        start_delay (float): Time between accepting a plan and its start [s]
+        start_delay (float): Time between admitting a plan and its start [s]
             (0; separate processes use ~1 s so that every node has the plan
             before it starts).
+        horizon (float): The lpg's receding horizon [s], for the check of
+            contact switches per window.
     """
 
     def __init__(self, **node_options) -> None:
         super().__init__("contact_sequence", **node_options)
-        self.robot_name = self.declare_parameter("robot", "talos").value
-        self.world_frame = self.declare_parameter("world_frame", "world").value
-        scenario = self.declare_parameter("scenario", "").value
+        self.robot_name = str(self.declare_parameter("robot", "talos").value)
+        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
+        scenario = str(self.declare_parameter("scenario", "").value)
         self.start_delay = float(self.declare_parameter("start_delay", 0.0).value)
+        self.horizon = float(self.declare_parameter("horizon", 2.0).value)
+        self.robot = load_robot_config(self.robot_name)
+        settings = OcpSettings.from_yaml()
+        self.intervals = horizon_intervals(settings, self.horizon)
+        self.limits = AdmissionLimits()
+        alpha = settings.cwc_alpha if isinstance(settings.cwc_alpha, float) else 0.3
+        self.cone_check = ConeCheck(self.robot, alpha) if settings.control == "wrench" else None
         self.sequence_publisher = self.create_publisher(ContactSequenceMsg, TOPIC_SEQUENCE, QOS_LATCHED)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
-        self.create_subscription(ContactPlan, TOPIC_PLAN, self.submit, QOS_PLAN)
-        self.active: ContactSequence | None = None
-        self.active_start_s = 0.0
+        self.received_publisher = self.create_publisher(ContactPlan, TOPIC_PLAN_RECEIVED, QOS_PLAN)
+        self._queue: collections.deque[bytes] = collections.deque()
+        self._lock = threading.Lock()
+        # the subscription keeps its own group: a long batch never holds it up (multi-threaded executors)
+        self.create_subscription(ContactPlan, TOPIC_PLAN, self._on_plan, QOS_PLAN, raw=True,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_timer(BATCH_PERIOD_S, self.admit_queued, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.running: RunningPlan | None = None
         self.accepted = 0
         self.rejected: list[PlanError] = []
+        self.received = 0
+        self._used_ids: set[int] = set()
         self._next_id = 1
         if scenario:
             self.submit_scenario(scenario)
 
+    @property
+    def active(self) -> ContactSequence | None:
+        """The last admitted sequence."""
+        return self.running.sequence if self.running else None
+
+    # --- input ----------------------------------------------------------------
+
+    def _on_plan(self, data: bytes) -> None:
+        self.received_publisher.publish(data)  # recorded exactly as received, before anything else
+        with self._lock:
+            self._queue.append(data)
+
+    def admit_queued(self) -> None:
+        """Admit up to BATCH_SIZE queued plans: the newest valid one is
+        accepted, the other valid ones are superseded by it."""
+        with self._lock:
+            batch = [self._queue.popleft() for _ in range(min(BATCH_SIZE, len(self._queue)))]
+        valid: list[tuple[ContactSequence, float]] = []
+        for data in batch:
+            try:
+                self.received += 1
+                decided = self._decide_raw(data)
+            except Exception as error:  # noqa: BLE001  (no message kills the node)
+                self.get_logger().error(traceback.format_exc())
+                self._reject(PlanError("internal_error", f"admission raised {error!r}"), 0)
+                continue
+            if decided is not None:
+                valid.append(decided)
+        for sequence, _ in valid[:-1]:
+            self._supersede(sequence, valid[-1][0].plan_id)
+        if valid:
+            self._publish(*valid[-1])
+
+    def _decide_raw(self, data: bytes) -> tuple[ContactSequence, float] | None:
+        if len(data) > self.limits.max_message_bytes:
+            self._reject(PlanError("message_too_large", f"the plan is {len(data)} bytes, at most "
+                                   f"{self.limits.max_message_bytes} accepted"), 0)
+            return None
+        return self._decide(deserialize_message(data, ContactPlan))
+
+    def submit(self, msg: ContactPlan) -> ContactSequence | None:
+        """Admit a ContactPlan now (in-process callers); None when refused."""
+        decided = self._decide(msg)
+        if decided is None:
+            return None
+        self._publish(*decided)
+        return decided[0]
+
     def submit_scenario(self, name: str) -> ContactSequence | None:
-        """Load a scenario (name or YAML path) and submit it like a received plan."""
+        """Load a scenario (name or YAML path) and admit it like a received plan."""
         try:
             data = scenario_data(name)
-            robot = self._robot(str(data.get("robot", self.robot_name)))
-            sequence = sequence_from_dict(data, 0)
-            return self._accept(sequence, robot, requested_id=0, not_before_s=0.0)
+            if str(data.get("robot", self.robot_name)) != self.robot_name:
+                raise PlanError("wrong_robot", f"this suite runs {self.robot_name}, not {data.get('robot')}",
+                                field="robot")
+            decided = self._admitted(sequence_from_dict(data, 0), 0, 0.0)
         except PlanError as error:
             self._reject(error, 0)
             return None
+        self._publish(*decided)
+        return decided[0]
 
-    def submit(self, msg: ContactPlan) -> ContactSequence | None:
-        """Validate a ContactPlan message and publish it; None when rejected."""
+    # --- admission ------------------------------------------------------------
+
+    def _decide(self, msg: ContactPlan) -> tuple[ContactSequence, float] | None:
+        """The admitted sequence and its start [s], or None (the refusal is answered)."""
+        requested = int(msg.plan_id)
         try:
-            robot = self._robot(msg.robot or self.robot_name)
-            sequence = plan_from_msg(msg, robot, 0)
-            return self._accept(sequence, robot, int(msg.plan_id), time_from_msg(msg.header.stamp))
+            check_plan_bounds(msg, self.limits, self.robot_name, self.world_frame)
+            if requested in self._used_ids:
+                raise PlanError("duplicate_plan_id", f"plan id {requested} was already accepted; use a new id "
+                                "or 0 (the node assigns one)", field="plan_id")
+            sequence = plan_from_msg(msg, self.robot, 0)
+            return self._admitted(sequence, requested, time_from_msg(msg.header.stamp))
         except PlanError as error:
-            self._reject(error, int(msg.plan_id))
+            self._reject(error, requested)
             return None
 
-    def _robot(self, name: str):
-        try:
-            return load_robot_config(name)
-        except ConfigError as error:
-            raise PlanError("unknown_robot", str(error), field="robot") from None
-
-    def _accept(self, sequence: ContactSequence, robot, requested_id: int,
-                not_before_s: float) -> ContactSequence:
-        sequence = validate_sequence(sequence, tuple(robot.effectors), robot.reach, robot.default_friction)
+    def _admitted(self, sequence: ContactSequence, requested_id: int,
+                  not_before_s: float) -> tuple[ContactSequence, float]:
+        sequence = admit(sequence, self.robot, self.limits, self.horizon, self.intervals, self.cone_check)
+        start_s = bridge(self.running, sequence, max(now_s(self) + self.start_delay, not_before_s), self.limits)
         plan_id = requested_id or self._next_id
         self._next_id = max(self._next_id, plan_id) + 1
-        sequence = ContactSequence(sequence.robot, sequence.phases, plan_id)
-        start_s = max(now_s(self) + self.start_delay, not_before_s)
+        self._used_ids.add(plan_id)
+        return ContactSequence(sequence.robot, sequence.phases, plan_id), start_s
+
+    # --- answers --------------------------------------------------------------
+
+    def _publish(self, sequence: ContactSequence, start_s: float) -> None:
+        previous = self.running
         self.sequence_publisher.publish(sequence_to_msg(sequence, start_s, self.world_frame))
-        self.active, self.active_start_s = sequence, start_s
+        self.running = RunningPlan(sequence, start_s)
         self.accepted += 1
-        text = (f"accepted plan {plan_id}: {sequence.robot}, {len(sequence.phases)} phases, "
+        text = (f"accepted plan {sequence.plan_id}: {sequence.robot}, {len(sequence.phases)} phases, "
                 f"{sequence.duration:.3f} s, starts at t = {start_s:.3f} s")
+        if previous is not None and previous.start_s + previous.sequence.duration > start_s:
+            text += f" (replaces plan {previous.sequence.plan_id} there)"
         self.get_logger().info(text)
-        self.status_publisher.publish(status_msg(SOURCE, now_s(self), SolverStatus.OK, plan_id=plan_id,
-                                                 active_plan_id=plan_id, plan_duration=sequence.duration,
-                                                 converged=True, message=text))
-        return sequence
+        self.status_publisher.publish(status_msg(SOURCE, now_s(self), SolverStatus.OK, plan_id=sequence.plan_id,
+                                                 active_plan_id=sequence.plan_id, plan_duration=sequence.duration,
+                                                 converged=True, error_reason="accepted", message=text))
+
+    def _supersede(self, sequence: ContactSequence, by: int) -> None:
+        text = f"plan {sequence.plan_id} superseded by plan {by}, received right after it"
+        self.get_logger().info(text)
+        self.status_publisher.publish(status_msg(
+            SOURCE, now_s(self), SolverStatus.WARN, plan_id=sequence.plan_id, active_plan_id=by,
+            plan_duration=sequence.duration, error_reason="superseded", message=text))
 
     def _reject(self, error: PlanError, plan_id: int) -> None:
         self.rejected.append(error)
-        active_id = self.active.plan_id if self.active is not None else 0
-        self.get_logger().error(f"rejected plan: {error}")
+        del self.rejected[:-100]  # a bounded history for tests and people
+        active_id = self.running.sequence.plan_id if self.running is not None else 0
+        self.get_logger().error(f"refused plan {plan_id}: {error}")
         self.status_publisher.publish(plan_error_status(SOURCE, now_s(self), error, plan_id, active_id))
 
 
@@ -121,9 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--scenario", default="")
     parser.add_argument("--start-delay", type=float, default=0.0, help="[s]")
+    parser.add_argument("--horizon", type=float, default=2.0, help="the lpg's horizon [s]")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(ContactSequenceNode, ros_args,
-                     {"robot": args.robot, "scenario": args.scenario, "start_delay": args.start_delay})
+    return spin_node(ContactSequenceNode, ros_args, {"robot": args.robot, "scenario": args.scenario,
+                                                     "start_delay": args.start_delay, "horizon": args.horizon})
 
 
 if __name__ == "__main__":

@@ -24,8 +24,9 @@ from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 
 from ..contacts import (QUATERNION_TOLERANCE, ContactPatch, ContactPhase, ContactSequence, Step,
                         expand_steps, quaternion_from_rotation, rotation_from_quaternion)
+from ..admission import AdmissionLimits
 from ..exceptions import PlanError
-from ..robot import RobotConfig
+from ..robot import CONFIG_DIR, RobotConfig
 from ..trajectory import CentroidalState, CentroidalTrajectory
 
 _KIND_OF_TYPE = {ContactPatchMsg.TYPE_PLANAR: "planar", ContactPatchMsg.TYPE_POINT: "point"}
@@ -164,6 +165,63 @@ def plan_from_msg(msg: ContactPlan, robot: RobotConfig, plan_id: int) -> Contact
                         float(msg.final_duration), plan_id)
 
 
+def shown(text: str, limit: int = 32) -> str:
+    """``text`` cut to ``limit`` characters for an error message (a plan can
+    carry a string of any length; the answer echoes a bounded part)."""
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
+def check_plan_bounds(msg: ContactPlan, limits: AdmissionLimits, robot: str, world_frame: str) -> None:
+    """What a ContactPlan may hold before any of it is converted: counts,
+    string lengths, the robot (a name of the running suite's robot, never a
+    path), the frame and duplicate effectors in ``start``.
+
+    Args:
+        msg: The received plan.
+        limits: Admission limits.
+        robot: Name of the robot the suite runs.
+        world_frame: The world frame's name ('' in a plan means it too).
+
+    Raises:
+        PlanError: ``too_many_phases``, ``too_many_contacts``,
+            ``string_too_long``, ``unknown_robot``, ``wrong_robot``,
+            ``bad_frame`` or ``duplicate_effector``.
+    """
+    if len(msg.phases) > limits.max_phases or len(msg.steps) > limits.max_phases:
+        count, name = (len(msg.phases), "phases") if len(msg.phases) > limits.max_phases else (len(msg.steps), "steps")
+        raise PlanError("too_many_phases", f"{count} {name}, at most {limits.max_phases} accepted", field=name)
+    groups = [(f"phases[{i}].contacts", i, phase.contacts) for i, phase in enumerate(msg.phases)]
+    groups.append(("start", None, msg.start))
+    for where, phase, patches in groups:
+        if len(patches) > limits.max_patches:
+            raise PlanError("too_many_contacts", f"{len(patches)} contacts, at most {limits.max_patches}",
+                            phase=phase, field=where.split(".")[-1])
+    strings = [("robot", None, msg.robot), ("header.frame_id", None, msg.header.frame_id)]
+    strings += [(f"contacts[{k}].effector", i, c.effector) for i, phase in enumerate(msg.phases)
+                for k, c in enumerate(phase.contacts)]
+    strings += [(f"start[{k}].effector", None, c.effector) for k, c in enumerate(msg.start)]
+    strings += [(f"steps[{k}].effector", None, c.effector) for k, c in enumerate(msg.steps)]
+    for where, phase, text in strings:
+        if len(text) > limits.max_string_length:
+            raise PlanError("string_too_long", f"'{shown(text)}' is longer than {limits.max_string_length} "
+                            "characters", phase=phase, field=where)
+    if msg.robot and msg.robot != robot:
+        known = sorted(p.stem for p in (CONFIG_DIR / "robots").glob("*.yaml"))
+        if msg.robot in known:
+            raise PlanError("wrong_robot", f"this suite runs {robot}, not {msg.robot}", field="robot")
+        raise PlanError("unknown_robot", f"'{shown(msg.robot)}' is not a robot name (known: {', '.join(known)})",
+                        field="robot")
+    if msg.header.frame_id not in ("", world_frame):
+        raise PlanError("bad_frame", f"placements must be in '{world_frame}' (or leave frame_id empty), "
+                        f"not '{shown(msg.header.frame_id)}'", field="header.frame_id")
+    seen: set[str] = set()
+    for k, patch in enumerate(msg.start):
+        if patch.effector in seen:
+            raise PlanError("duplicate_effector", f"effector '{patch.effector}' listed twice",
+                            field=f"start[{k}].effector")
+        seen.add(patch.effector)
+
+
 def plan_msg_from_sequence(sequence: ContactSequence) -> ContactPlan:
     """ContactPlan in the explicit form that carries ``sequence``."""
     return ContactPlan(robot=sequence.robot, plan_id=int(sequence.plan_id),
@@ -196,11 +254,8 @@ def sequence_from_msg(msg: ContactSequenceMsg) -> tuple[ContactSequence, float]:
 def contact_points_world(sequence: ContactSequence, robot: RobotConfig, time_s: float) -> dict[str, np.ndarray]:
     """World positions of the contact points of every effector in contact at
     ``time_s`` [s] of the sequence, shape (P, 3) each."""
-    points = {}
-    for patch in sequence.phase_at(time_s).contacts:
-        local = robot.effectors[patch.effector].points_in_contact_frame
-        points[patch.effector] = local @ np.asarray(patch.rotation_world).T + patch.position_world
-    return points
+    return {patch.effector: patch.points_world(robot.effectors[patch.effector].points_in_contact_frame)
+            for patch in sequence.phase_at(time_s).contacts}
 
 
 # --- centroidal states ----------------------------------------------------
