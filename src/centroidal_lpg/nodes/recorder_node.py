@@ -16,11 +16,13 @@ import importlib
 import sys
 from pathlib import Path
 
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from ..bag.writer import BagWriter, fresh_bag_path
+from ..viz.live import LiveServer
 
 
 def _qos_time(duration) -> QosTime:
@@ -65,6 +67,9 @@ class RecorderNode(Node):
         discovery_period (float): How often to look for new topics [s] (0 = only
             when :meth:`discover` is called).
         flush_period (float): Longest time a message stays only in memory [s].
+        live_port (int): TCP port of the live view, a Foxglove WebSocket server that
+            forwards every recorded message (0 = off).
+        live_host (str): Address the live view binds to [127.0.0.1: this machine only].
     """
 
     def __init__(self, **node_options) -> None:
@@ -72,11 +77,20 @@ class RecorderNode(Node):
         requested = Path(self.declare_parameter("bag", "bags/run").value)
         period = float(self.declare_parameter("discovery_period", 0.1).value)
         flush_period = float(self.declare_parameter("flush_period", 0.2).value)
+        live_port = int(self.declare_parameter("live_port", 0, ParameterDescriptor(
+            description="TCP port of the live view (Foxglove WebSocket server of every recorded topic); 0 = off",
+            integer_range=[IntegerRange(from_value=0, to_value=65535, step=1)])).value)
+        live_host = str(self.declare_parameter("live_host", "127.0.0.1", ParameterDescriptor(
+            description="address the live view binds to; 127.0.0.1 = this machine only")).value)
+        # Before the bag: a port already in use fails here without leaving an empty bag behind.
+        self.live = LiveServer(live_host, live_port, name="recorder") if live_port else None
         self.writer = BagWriter(fresh_bag_path(requested), flush_period)
         self.bag_path = self.writer.path
         self._recorded: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.get_logger().info(f"recording into {self.bag_path}")
+        if self.live is not None:
+            self.get_logger().info(f"live view (Foxglove) on {self.live.url}")
         self.discover()
         if period > 0:
             self.create_timer(period, self.discover)
@@ -101,13 +115,19 @@ class RecorderNode(Node):
                 self.get_logger().warning(f"not recording {topic} ({type_name}): {error}")
                 continue
             qos = subscription_qos([p.qos_profile for p in publishers])
+            if self.live is not None:
+                latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                self.live.add_topic(topic, type_name, latched=latched)
             self._recorded[topic] = self.create_subscription(
                 cls, topic, lambda data, name=topic: self._write(name, data), qos, raw=True)
             added.append(topic)
         return added
 
     def _write(self, topic: str, data: bytes) -> None:
-        self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        received_ns = self.get_clock().now().nanoseconds
+        self.writer.write(topic, received_ns, data)
+        if self.live is not None:
+            self.live.log(topic, received_ns, data)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -115,8 +135,10 @@ class RecorderNode(Node):
         return self.writer.counts()
 
     def close(self) -> None:
-        """Finish the bag (summary, statistics, metadata.yaml)."""
+        """Finish the bag (summary, statistics, metadata.yaml) and stop the live view."""
         self.writer.close()
+        if self.live is not None:
+            self.live.close()
 
     def destroy_node(self) -> None:
         self.close()
@@ -130,8 +152,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bag", default="bags/run")
     parser.add_argument("--flush-period", type=float, default=0.2, help="[s]")
+    parser.add_argument("--live-port", type=int, default=0,
+                        help="serve every recorded message to Foxglove on ws://LIVE_HOST:LIVE_PORT (0 = off)")
+    parser.add_argument("--live-host", default="127.0.0.1",
+                        help="address of the live view (default: this machine only; 0.0.0.0 = every network)")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(RecorderNode, ros_args, {"bag": args.bag, "flush_period": args.flush_period})
+    return spin_node(RecorderNode, ros_args, {"bag": args.bag, "flush_period": args.flush_period,
+                                              "live_port": args.live_port, "live_host": args.live_host})
 
 
 if __name__ == "__main__":
