@@ -3,7 +3,7 @@
 # (its docstring explains each one); the dataclass defaults equal this file
 # (tests/test_ocp.py). The Table II (debris) runs set their own weights: DebrisConfig.
 # Write floats with a dot and a signed exponent (1.0e+4): YAML 1.1 reads 1e4 and 1.0e4 as strings.
-control: forces                  # point forces in Lorentz cones; `wrench`: the 6D wrench in the quadratic CWC
+control: wrench                  # the 6D centroidal wrench in the quadratic CWC; `forces`: point forces
 wrench_cone: quadratic           # `linear`: the double-description LWC (Table II)
 linear_cone_rows: 160            # facet rows per phase reserved for `linear`
 cwc_alpha: 0.3                   # inner scaling of the quadratic CWC, or `tuned` (per phase)
@@ -11,8 +11,9 @@ cone_smoothing: 1.0e-2           # epsilon of the smooth cones [weight units]
 # cost weights (>= 0); the robot's weight m g is the unit of forces
 weight_com_acceleration: 10.0    # ||ddc||^2
 weight_angular_momentum_rate: 10.0  # ||dL/m||^2
-weight_angular_momentum: 0.0     # ||L/m||^2
-weight_proxy: 1.0                # -sum log p(c)
+weight_angular_momentum: 0.0     # ||L/m||^2 (Table II: 10)
+weight_proxy: 1.0                # -sum log p(c) (Table II: 10; at 10 the flat walk's receding
+                                 # horizon squats to a 0.64 m CoM: OcpSettings.weight_proxy)
 weight_force_regularization: 1.0e-2  # sum ||f||^2 (forces only)
 weight_control_rate: 1.0e-3      # ||du/dt||^2
 weight_rest: 1.0e+4              # at rest after the sequence (eq. 20e)

@@ -24,7 +24,8 @@ PLANS = [(name, None) for name in sorted(p.stem for p in (CONFIG_DIR / "scenario
 def lpg_plan(robot, sequence):
     """The OCP over the whole sequence (its default window: + 0.2 s at rest), built for
     this sequence (an OCP reused for a second, different sequence did not converge)."""
-    settings = OcpSettings.from_yaml()
+    # point forces: Solo-12's point contacts have no 6D CWC for the wrench control
+    settings = OcpSettings.from_yaml(control="forces")
     intervals = max(4, int(round((sequence.duration + 0.2) * settings.intervals_per_second)))
     return CentroidalOcp(robot, settings, intervals).solve(sequence)
 

@@ -53,6 +53,13 @@ SIM_SETTLE_S = 0.5
 """Simulated time after the plan's end before a --sim run is judged [s]."""
 
 
+def default_control() -> str:
+    """The OCP control of ``config/ocp.yaml``, the lpg node's default too."""
+    from .ocp.settings import OcpSettings
+
+    return OcpSettings.from_yaml().control
+
+
 @dataclass
 class RunOptions:
     """Options of one run (the command-line flags)."""
@@ -61,7 +68,7 @@ class RunOptions:
     robot: str = "talos"
     rate: float = 100.0
     horizon: float = 2.0
-    control: str = "forces"
+    control: str = field(default_factory=default_control)
     bag: str = ""
     closed_loop: bool = False
     sim: bool = False
@@ -569,7 +576,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     parser.add_argument("--robot", default="talos")
     parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
     parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
-    parser.add_argument("--control", choices=("forces", "wrench"), default="wrench")
+    parser.add_argument("--control", choices=("forces", "wrench"), help="default: config/ocp.yaml's")
     parser.add_argument("--bag", default="", help="bag folder (default bags/<scenario>_<date>)")
     parser.add_argument("--closed-loop", action="store_true",
                         help="lpg re-plans from centroidal_state_measured")
@@ -581,8 +588,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     mode.add_argument("--realtime", action="store_true", help="wall clock, one process")
     mode.add_argument("--processes", action="store_true", help="one process per node, wall clock")
     args = parser.parse_args(argv)
-    options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control, args.bag,
-                         args.closed_loop or args.sim, args.sim, args.compiled)
+    options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control or default_control(),
+                         args.bag, args.closed_loop or args.sim, args.sim, args.compiled)
     mode = "processes" if args.processes else "realtime" if args.realtime else "sim" if args.sim else "stepped"
     return options, mode
 

@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         if reference == "lpg":
             from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
 
-            ocp_settings = OcpSettings.from_yaml()
+            # point forces: Solo-12's point contacts have no 6D CWC for the wrench control
+            ocp_settings = OcpSettings.from_yaml(control="forces")
             intervals = max(4, int(round((sequence.duration + 0.2) * ocp_settings.intervals_per_second)))
             solution = CentroidalOcp(robot, ocp_settings, intervals).solve(sequence)
             print(f"OCP: {solution.status}, {solution.iterations} iterations, "

@@ -47,7 +47,8 @@ def lpg_plans(robot_name: str) -> tuple[list[tuple[str, object, object]], list[s
     from centroidal_lpg.ocp import CentroidalOcp, OcpSettings
 
     robot = load_robot(robot_name)
-    settings = OcpSettings.from_yaml()
+    # point forces (the records' control): Solo-12's point contacts have no 6D CWC for the wrench control
+    settings = OcpSettings.from_yaml(control="forces")
     sequences = [(path.stem, load_scenario(path.stem).sequence)
                  for path in sorted((CONFIG_DIR / "scenarios").glob("*.yaml"))]
     sequences += [(name, make()) for name, make in LPG_MOTIONS.get(robot_name, {}).items()]

@@ -19,17 +19,17 @@ line, then for ``--minutes``:
 * samples the resident memory of serve and its child processes every 10 s;
 * collects the lpg's statuses (header stamps, ``solve_time``).
 
-Then it SIGINTs serve, which must exit within 15 s and print the bag it
-closed, which must exist. It prints a table and writes
+Then it SIGINTs serve, which must exit within 15 s and print the bags it
+closed (a restarted recorder writes a second one), which must exist. It prints a table and writes
 tests/benchmarks/results/serve.json (``--out``). Exit status 1 when a plan
 got no answer or more than one, a node died, serve did not stop in time or
 left no bag, or the memory grew by more than 10 %: the median total RSS of
 the last minute over that of the first minute after a 60 s warm-up, minus 1.
 
 DDS: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` for serve and this process,
-``ROS_DOMAIN_ID`` = ``--domain-id``. Serve gets ``--live-port 0`` (any free
-port) before the arguments after ``--``, so that a soak never collides with
-another serve's live view.
+``ROS_DOMAIN_ID`` = ``--domain-id``. Serve gets ``--live-port 0`` (no live
+view) before the arguments after ``--``, so that a soak never collides with
+another serve on the default port; ``-- --live-port 8766`` soaks it too.
 """
 
 from __future__ import annotations
@@ -176,7 +176,7 @@ def failures(answers: AnswerCount, deaths: int, growth: float | None, stop_s: fl
         deaths: Node deaths seen (the larger of the node_died statuses and lines).
         growth: :func:`rss_growth` (None: too short to tell, not a failure).
         stop_s: Time serve took to exit after SIGINT [s] (None: it did not).
-        bag_exists: The bag serve printed exists.
+        bag_exists: Serve printed at least one bag, and every one it printed exists.
     """
     out = []
     if answers.unanswered:
@@ -190,7 +190,7 @@ def failures(answers: AnswerCount, deaths: int, growth: float | None, stop_s: fl
     if stop_s is None or stop_s > STOP_TIMEOUT_S:
         out.append(f"serve did not exit within {STOP_TIMEOUT_S:.0f} s of SIGINT")
     if not bag_exists:
-        out.append("serve printed no bag that exists")
+        out.append("serve printed no bag, or one that does not exist")
     return out
 
 
@@ -255,7 +255,7 @@ class ServeProcess:
         lines: Every stdout line, with its time.time() [s].
         ready_at: time.time() of the ready line [s], None before it.
         deaths: (node, exit code) of every ``serve: node ... died`` line.
-        bag: The path of the ``serve: bag`` line (relative to the repository), None before it.
+        bags: The paths of the ``serve: bag`` lines (relative ones taken from the repository).
     """
 
     def __init__(self, args: list[str], env: dict[str, str], log: Path) -> None:
@@ -266,7 +266,7 @@ class ServeProcess:
         self.lines: list[tuple[float, str]] = []
         self.ready_at: float | None = None
         self.deaths: list[tuple[str, int]] = []
-        self.bag: Path | None = None
+        self.bags: list[Path] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -281,7 +281,7 @@ class ServeProcess:
                 self.deaths.append((died.group(1), int(died.group(2))))
             if bag := BAG.match(line):
                 path = Path(bag.group(1).strip())
-                self.bag = path if path.is_absolute() else REPO / path
+                self.bags.append(path if path.is_absolute() else REPO / path)
 
     def wait_ready(self, timeout_s: float) -> None:
         """Block until the ready line; raise if serve exits or ``timeout_s`` [s] passes."""
@@ -520,7 +520,7 @@ def soak(args: argparse.Namespace, serve_args: list[str], command: list[str]) ->
     soaked = [(t, solve) for t, solve in statuses.ticks if start is not None and start <= t <= stopped]
     ticks = tick_stats([t for t, _ in soaked], [solve for _, solve in soaked])
     deaths = max(len(serve.deaths), len(statuses.node_died))
-    bag_exists = serve.bag is not None and serve.bag.exists()
+    bag_exists = bool(serve.bags) and all(bag.exists() for bag in serve.bags)
     first_answer = {}
     for plan_id, _, _, t in statuses.answers:
         first_answer.setdefault(plan_id, t)
@@ -538,7 +538,7 @@ def soak(args: argparse.Namespace, serve_args: list[str], command: list[str]) ->
         "lpg_ticks": len(soaked), "node_died_statuses": len(statuses.node_died),
         "node_died_lines": [{"node": name, "exit": code} for name, code in serve.deaths],
         "rss_kib": [{"t_s": round(t, 1), **sample} for t, sample in rss],
-        "stop_s": stop_s, "bag": str(serve.bag) if serve.bag else None, "bag_exists": bag_exists,
+        "stop_s": stop_s, "bags": [str(bag) for bag in serve.bags], "bag_exists": bag_exists,
         "serve_log": str(log), "failures": why, "_meta": meta,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -565,7 +565,7 @@ def print_table(result: dict, rss: list[tuple[float, dict[str, int]]]) -> None:
             ("solve p50 / p99", f"{fmt(result['solve_p50_s'], 1e3, ' ms')} / {fmt(result['solve_p99_s'], 1e3, ' ms')}"),
             ("RSS growth (last min / first min after warm-up)", fmt(result["rss_growth"], 100, " %")),
             ("serve stopped after SIGINT", fmt(result["stop_s"], 1, " s")),
-            ("bag", f"{result['bag']} ({'exists' if result['bag_exists'] else 'MISSING'})")]
+            ("bags", f"{', '.join(result['bags']) or '-'} ({'exist' if result['bag_exists'] else 'MISSING'})")]
     width = max(len(name) for name, _ in rows)
     print()
     for name, value in rows:

@@ -35,12 +35,22 @@ class OcpSettings:
 
     Attributes:
         control: ``forces`` (one 3D force per contact point, Lorentz cones)
-            or ``wrench`` (6D centroidal wrench in the quadratic CWC).
+            or ``wrench`` (6D centroidal wrench in the quadratic CWC: the
+            pipeline's default).
         weight_com_acceleration: w_c in w_c ||ddc||^2 [s^4/m^2 per s].
         weight_angular_momentum_rate: w_L in w_L ||dL/m||^2 (per unit mass).
         weight_angular_momentum: Weight of ||L/m||^2 [s/m^4 per s] (trapezoid
-            on each interval): the rate term alone lets L build up.
-        weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy).
+            on each interval): the rate term alone lets L build up. Table II
+            uses 10 (``DebrisConfig.weight_angular_momentum``).
+        weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy). Table II
+            uses 10 (``DebrisConfig.weight_proxy``), not the default: TALOS's
+            learned density over double support has a local maximum at CoM
+            height 0.90 m and its global one at 0.65-0.70 m, and at 10 the
+            receding horizon of the flat walk (H = 2 s, 100 Hz) left the
+            upper one for the lower from t = 3.4 s on (CoM 0.88 -> 0.64 m;
+            offline, at H = 1-1.5 s and at weights 3 or 5 it stayed at 0.88 m).
+            With ||L/m||^2 also at 10 the point-force OCP of the flat walk
+            (fatrop) hit the iteration cap.
         weight_force_regularization: Weight of sum ||f_hat||^2 (forces only;
             it selects one force distribution among the equivalent ones).
         weight_control_rate: Weight of ||du/dt||^2 in weight units (keeps
@@ -106,7 +116,7 @@ class OcpSettings:
             redistributes time among the phases.
     """
 
-    control: str = "forces"
+    control: str = "wrench"
     weight_com_acceleration: float = 10.0
     weight_angular_momentum_rate: float = 10.0
     weight_angular_momentum: float = 0.0

@@ -76,9 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="flat_walk")
     parser.add_argument("--plan", choices=("ocp", "quasi_static"), default="ocp")
-    parser.add_argument("--control", choices=("wrench", "forces"), default="wrench",
-                        help="OCP control: the quadratic CWC wrench, or point forces (their optimum keeps the "
-                             "centre of pressure within ~5 mm of a sole corner in single support)")
+    parser.add_argument("--control", choices=("wrench", "forces"),
+                        help="OCP control (default: config/ocp.yaml's): the quadratic CWC wrench, or point forces "
+                             "(their optimum keeps the centre of pressure within ~5 mm of a sole corner in single "
+                             "support)")
     parser.add_argument("--support-duration", type=float, default=None,
                         help="double supports [s] (default: the scenario's; 1 s with --plan quasi_static)")
     parser.add_argument("--steps", type=int, default=None, help="only the first N steps")
@@ -100,9 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         sequence = retimed_scenario(args.scenario, support, args.steps)
     robot = load_robot(sequence.robot)
-    ocp_settings = OcpSettings.from_yaml(control=args.control)
+    ocp_settings = OcpSettings.from_yaml() if args.control is None else OcpSettings.from_yaml(control=args.control)
     if args.plan == "ocp":
-        print(f"solving the centroidal OCP ({args.control}) over {sequence.duration:.2f} s ...", flush=True)
+        print(f"solving the centroidal OCP ({ocp_settings.control}) over {sequence.duration:.2f} s ...", flush=True)
         trajectory = offline_plan(robot, sequence, ocp_settings)
     else:
         trajectory = quasi_static_reference(robot, sequence)
