@@ -1,4 +1,5 @@
-# Two commands do everything from a clean clone: `make demo` and `make test`.
+# From a clean clone: `make demo` (a run, a bag, a report), `make test` (the tests) and
+# `make serve` (the suite, waiting for plans on contact_plan until Ctrl-C).
 SHELL := /bin/bash
 PYTHON ?= python3.11
 VENV := .venv
@@ -21,7 +22,7 @@ QUICK ?=
 # SIM=1: `make demo` simulates the robot in MuJoCo (closed loop).
 SIM ?=
 
-.PHONY: setup demo demo-sim demo-processes bag-info bag-plot test bench paper clean
+.PHONY: setup demo demo-sim demo-processes serve bag-info bag-plot test bench paper clean
 
 setup: $(MSGS_STAMP)
 
@@ -50,6 +51,22 @@ demo-sim: setup
 # The same run with one OS process per node (wall clock).
 demo-processes: setup
 	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --processes
+
+# The suite as a service: `make serve [ROBOT=talos] [RATE=100] [HORIZON=2.0] [CONTROL=wrench]
+# [BAG=bags/x] [PROCESSES=0] [SCENARIO=name] [SIM=1] [LIVE_PORT=8765|0]`; prints
+# "serve: ready for plans" and waits; Ctrl-C stops every node and closes the bag.
+ROBOT ?= talos
+RATE ?= 100
+HORIZON ?= 2.0
+CONTROL ?=
+PROCESSES ?= 1
+LIVE_PORT ?= 8765
+SERVE_SCENARIO = $(if $(filter command line,$(origin SCENARIO)),$(SCENARIO),)
+serve: setup
+	$(RUN) python -m centroidal_lpg.serve --robot $(ROBOT) --rate $(RATE) --horizon $(HORIZON) \
+	  $(if $(CONTROL),--control $(CONTROL),) $(if $(filter command line,$(origin BAG)),--bag $(BAG),) \
+	  $(if $(filter 0,$(PROCESSES)),--single-process,) $(if $(SERVE_SCENARIO),--scenario $(SERVE_SCENARIO),) \
+	  $(if $(SIM),--sim,) --live-port $(LIVE_PORT) --compiled
 
 # Inspect a bag (default: the newest under bags/): `make bag-info BAG=bags/<run>`.
 BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)

@@ -44,13 +44,13 @@ def _wait(condition, what: str, timeout_s: float = 60.0) -> None:
         time.sleep(0.005)
 
 
-def _plan(plan_id: int, step_x: float) -> lpg_msgs.ContactPlan:
-    """One step of the right foot to ``step_x`` [m], 1.8 s."""
+def _plan(plan_id: int, step_x: float, right_x: float = 0.0) -> lpg_msgs.ContactPlan:
+    """One step of the right foot from ``right_x`` to ``step_x`` [m], 1.8 s."""
     plan = lpg_msgs.ContactPlan(robot="talos", plan_id=plan_id, initial_duration=0.4, swing_duration=0.6,
                                 support_duration=0.2, final_duration=0.6)
-    for effector, y in (("left_sole", 0.085), ("right_sole", -0.085)):
+    for effector, x, y in (("left_sole", 0.0, 0.085), ("right_sole", right_x, -0.085)):
         patch = lpg_msgs.ContactPatch(effector=effector)
-        patch.placement.position.y = y
+        patch.placement.position.x, patch.placement.position.y = x, y
         patch.placement.orientation.w = 1.0
         plan.start.append(patch)
     step = lpg_msgs.Footstep(effector="right_sole")
@@ -85,13 +85,16 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
         _wait(lambda: plans.get_subscription_count() > 0 and node.count_publishers("/lpg/status") >= 2,
               "the lpg and contact_sequence nodes")
         plans.publish(_plan(1, 0.1))  # the walk running when the flood comes
-        _wait(lambda: sum(m.active_plan_id == 1 and m.converged for m in lpg()) >= 5, "plan 1 to run")
+        # the flood comes once plan 1's step has landed: each plan starts where the robot stands (right foot at
+        # 0.1 m), so the bridging rule starts it at once
+        _wait(lambda: any(m.active_plan_id == 1 and m.converged and m.plan_time >= 1.05 for m in lpg()),
+              "plan 1's step to land")
         flood_start = time.time()
         published: dict[int, float] = {}
         for k in range(PLANS):
             plan_id = FIRST_ID + k
             published[plan_id] = time.time()
-            plans.publish(_plan(plan_id, 0.05 + 0.001 * k))
+            plans.publish(_plan(plan_id, 0.15 + 0.001 * k, right_x=0.1))
             time.sleep(max(0.0, flood_start + (k + 1) * FLOOD_S / PLANS - time.time()))
         flood_end = time.time()
         newest = FIRST_ID + PLANS - 1

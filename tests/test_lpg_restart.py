@@ -3,8 +3,9 @@
 One process per node, wall clock, open loop (contact_sequence, lpg, ik): the
 restarted lpg gets the running plan from ``contact_sequence`` (transient
 local, held by the live contact_sequence process), picks it up at its
-current plan time from the plan's own state there (open-loop catch-up), the
-IK keeps stepping, and the walk completes at rest over its last support.
+current plan time from the robot's state (the IK's, which held during the
+outage) without jumping ahead, the IK is within 1 cm of the reference 1 s
+after the restart, and the walk completes at rest over its last support.
 """
 
 from __future__ import annotations
@@ -28,11 +29,9 @@ pytest.importorskip("centroidal_lpg.mpc", reason="the receding-horizon module ha
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-from centroidal_lpg.mpc import RecedingHorizon  # noqa: E402
 from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_STREAM  # noqa: E402
 from centroidal_lpg.nodes.conversions import sequence_from_msg, time_from_msg, xyz_of  # noqa: E402
 from centroidal_lpg.nodes.process import stop_processes  # noqa: E402
-from centroidal_lpg.ocp import OcpSettings  # noqa: E402
 from centroidal_lpg.robot import CONFIG_DIR, load_robot  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -134,18 +133,15 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     assert {m.plan_id for m in after} == {sequence.plan_id}
     assert resumed > plan_time(last_before)
     assert recovery_s < 30.0
-    # The restarted node resumes the open-loop plan where an uninterrupted
-    # receding horizon at the same rate would be at that time.
+    # The restarted node resumes where the robot is: the IK's last state before it
+    ik_before = [m for m in ik_states if time_from_msg(m.header.stamp) <= time_from_msg(last_before.header.stamp)]
+    assert np.linalg.norm(xyz_of(after[0].com) - xyz_of(ik_before[-1].com)) < 0.01
+    # and at its own clock, not ahead: its first tick's plan time is the time it came up
+    assert first_tick - start_s < plan_time(last_before) + recovery_s + 2.0 / RATE
     robot = load_robot("talos")
-    mpc = RecedingHorizon(robot, OcpSettings.from_yaml(control="wrench"), horizon_s=2.0)
-    mpc.set_sequence(sequence)
-    for k in range(int(np.floor(resumed * RATE)) + 1):
-        assert mpc.step(k / RATE).ok
-    expected = mpc.plan.state_at(resumed)
-    # 5 mm idle; 15 mm with two CPU burners beside the test (a 4.5 s restart: other catch-up strides)
-    assert np.linalg.norm(xyz_of(after[0].com) - expected.com) < 0.02
-    lpg_after = [s for received, s in statuses if received > killed_at and s.source == "lpg"]
-    assert lpg_after and all(s.active_plan_id == sequence.plan_id for s in lpg_after if s.level != s.WARN)
+    # the ticks' statuses (WARNs say a missed rate or the wait for the robot's state)
+    lpg_after = [s for received, s in statuses if received > killed_at and s.source == "lpg" and s.level != s.WARN]
+    assert lpg_after and all(s.active_plan_id == sequence.plan_id for s in lpg_after)
     assert sum(s.converged for s in lpg_after) >= 0.9 * len(lpg_after)
     # the walk completes: the last reference rests over the final support
     final = after[-1]
@@ -166,7 +162,7 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     assert len(ik_errors) <= 2 and all(t < plan_time(after[len(after) // 2]) for t in ik_errors), ik_errors
     errors = np.array([np.linalg.norm(xyz_of(i.com) - xyz_of(r.com)) for i, r in tracked])
     print(f"IK CoM error after the restart [mm]: {np.round(errors * 1e3, 1).tolist()}")
-    # the IK stood still during the outage: it converges onto the resumed plan. Its
-    # largest error, not its first, is the jump: the watcher may miss the restarted
-    # lpg's first references while the IK already stepped on them (CI: 0.0 mm first).
-    assert errors[-1] < 0.005 and errors[-1] < 0.1 * errors.max()
+    # within 1 cm of the reference 1 s after the restart, and to the end
+    settled = np.array([time_from_msg(r.header.stamp) >= first_tick + 1.0 for _, r in tracked])
+    assert settled.any() and np.all(errors[settled] < 0.01)
+    assert errors[-1] < 0.005

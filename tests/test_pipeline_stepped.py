@@ -2,7 +2,8 @@
 back with rosbags and mcap, every public topic has its expected count, one
 plan_id runs through every output, the recorded references satisfy the
 centroidal dynamics, a bad plan mid-run changes nothing and a replacement
-plan takes over at the first tick at or after its stamp."""
+plan takes over at the first tick at or after its start, which the
+bridging rule puts at the end of the step in progress."""
 
 from __future__ import annotations
 
@@ -140,10 +141,12 @@ def test_bad_plan_mid_run_changes_nothing_and_the_newest_plan_replaces_the_old(t
         assert pipeline.contact_sequence.submit(bad) is None
         for _ in range(2):
             assert pipeline.tick().plan_id == first.plan_id
-        # replacement: double support in place for 0.6 s, stamped at the current sim time
+        # replacement, at t = 0.6 s in the right foot's swing: double support for 0.6 s where the robot
+        # will stand after the touch-down at 0.8 s (left foot at x = 0, right at 0.1)
         replacement = lpg_msgs.ContactPlan(robot="talos", phases=[lpg_msgs.ContactPhase(duration=0.6, contacts=[
             lpg_msgs.ContactPatch(effector="left_sole"), lpg_msgs.ContactPatch(effector="right_sole")])])
         replacement.phases[0].contacts[0].placement.position.y = 0.085
+        replacement.phases[0].contacts[1].placement.position.x = 0.1
         replacement.phases[0].contacts[1].placement.position.y = -0.085
         # two plans between two ticks: only the newest is used
         skipped = pipeline.contact_sequence.submit(replacement)
@@ -152,17 +155,20 @@ def test_bad_plan_mid_run_changes_nothing_and_the_newest_plan_replaces_the_old(t
         assert skipped is not None and second is not None and second.plan_id == skipped.plan_id + 1
         pipeline.settle()
         assert pipeline.lpg._pending is not None and pipeline.lpg._pending[0].plan_id == second.plan_id
-        switch_time = pipeline.ticks / RATE
+        switch_time = pipeline.lpg._pending[1]
+        assert switch_time == pytest.approx(0.8)  # the touch-down, not the tick of the submission (0.6 s)
         pipeline.run_plan(progress=False)
         bag = pipeline.close()
     data = read_messages(bag, ["/centroidal_reference", "/lpg/status", "/contact_sequence"])
     ids = [m.plan_id for _, m in data["/centroidal_reference"]]
-    assert ids == [first.plan_id] * 6 + [second.plan_id] * (len(ids) - 6)
+    switch = int(round(switch_time * RATE))
+    assert ids == [first.plan_id] * switch + [second.plan_id] * (len(ids) - switch)
     references = [m for _, m in data["/centroidal_reference"]]
-    assert stamp_s(references[6]) == pytest.approx(switch_time)
+    assert stamp_s(references[switch]) == pytest.approx(switch_time)
     # the new plan starts from the old reference state: the CoM moves continuously
-    jump = np.linalg.norm([references[6].com.x - references[5].com.x, references[6].com.y - references[5].com.y,
-                           references[6].com.z - references[5].com.z])
+    jump = np.linalg.norm([references[switch].com.x - references[switch - 1].com.x,
+                           references[switch].com.y - references[switch - 1].com.y,
+                           references[switch].com.z - references[switch - 1].com.z])
     assert jump < 0.05
     errors = [m for _, m in data["/lpg/status"]
               if m.level == lpg_msgs.SolverStatus.ERROR and m.source == "contact_sequence"]

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
 
 from .contacts import ContactSequence
@@ -136,45 +134,11 @@ class RecedingHorizon:
             x0: State at its start (c, dc, L/m); default at rest above its
                 first contacts.
         """
+        self.ocp.prepare(sequence)  # first: a plan that cannot be prepared leaves the running one in place
         self.sequence = sequence
-        self.ocp.prepare(sequence)
         self._x0 = initial_state(sequence, self.robot) if x0 is None else np.asarray(x0, dtype=float)
         self._solution = None
         self._plan = None
-
-    def catch_up(self, now: Callable[[], float], stride_s: float | None = None) -> MpcResult | None:
-        """Re-derive the open-loop plan of a sequence that is already running
-        (a restarted or late-joining LPG), so that the next :meth:`step`
-        starts from the plan's own state at its time.
-
-        Open loop, the plan depends only on the sequence and the tick times:
-        re-planning from the sequence start in strides of ``stride_s`` [s]
-        (default an eighth of the horizon) lands within 5.3 mm of the CoM an
-        uninterrupted 10 Hz run reaches anywhere on the flat walk (0.5 mm
-        with strides of 0.1 s), for one solve per stride instead of one per
-        missed tick.
-
-        Args:
-            now: Current sequence time [s]; read again after every stride, so
-                that on a wall clock the catch-up ends within one stride of
-                the moment it finishes, not of the moment it started.
-            stride_s: Time between two catch-up solves [s].
-
-        Returns:
-            The last stride's result (None when ``now()`` is within one stride
-            of the start: nothing to catch up); a failed stride stops the
-            catch-up and is returned.
-        """
-        stride = self.horizon_s / 8 if stride_s is None else float(stride_s)
-        if not stride > 0:
-            raise ValueError(f"catch-up stride must be > 0 s, got {stride_s}")
-        result, t = None, 0.0
-        while t + stride < now():
-            result = self.step(t)
-            if not result.ok:
-                return result
-            t += stride
-        return result
 
     def step(self, time_s: float, measured_state: CentroidalState | None = None) -> MpcResult:
         """Re-plan from ``time_s`` [s] (sequence time).

@@ -21,6 +21,8 @@ TOPIC_MEASURED = "centroidal_state_measured"
 TOPIC_JOINT_TRAJECTORY = "joint_trajectory"
 TOPIC_JOINT_STATES = "joint_states"
 TOPIC_IK_STATE = "ik/centroidal_state"
+TOPIC_IK_LATEST = "ik/latest_state"
+"""The IK's newest state, latched: a restarted lpg resumes from it although the IK is idle."""
 TOPIC_BASE_POSE = "ik/base_pose"
 TOPIC_STATUS = "lpg/status"
 

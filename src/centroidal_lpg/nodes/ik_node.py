@@ -1,8 +1,10 @@
 """ik node: whole-body IK (wb_ik) on every centroidal reference.
 
-Event driven: each ``centroidal_reference`` message of the active plan (the
-plan_id of the newest ``contact_sequence``) gives one IK step, so replaying a
-bag's references re-runs the IK exactly. Outputs, stamped with the
+Event driven: each ``centroidal_reference`` message gives one IK step, so
+replaying a bag's references re-runs the IK exactly. The lpg decides which
+plan is active; the IK follows the ``plan_id`` of the references it
+receives (it keeps the last few sequences of ``contact_sequence`` by id)
+and continues from its own state across a plan switch. Outputs, stamped with the
 reference's stamp and carrying its plan through ``header.frame_id`` of the
 world frame:
 
@@ -11,15 +13,20 @@ world frame:
   q, v, a of the actuated joints at the reference time;
 * ``ik/centroidal_state`` (lpg_msgs/CentroidalState): CoM, CoM velocity and
   angular momentum of the IK's whole-body motion (Pinocchio), i.e. what the
-  robot would actually do; its distance to the reference is the tracking error;
+  robot would actually do; its distance to the reference is the tracking error
+  (also on ``ik/latest_state``, latched: where the robot is for a restarted lpg);
 * ``ik/base_pose`` (geometry_msgs/PoseStamped): the free-flyer pose.
 
-An IK step that fails reports an ERROR on ``lpg/status`` (source ``ik``).
+An IK step that fails reports an ERROR on ``lpg/status`` (source ``ik``) at
+once, and the IK holds its state (a failing streak is reported once a
+second after its first failure). While a plan runs, no reference for more
+than 3 periods is reported once per outage (WARN ``stale_reference``).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
 import traceback
 
@@ -28,21 +35,28 @@ from geometry_msgs.msg import PoseStamped
 from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 from lpg_msgs.msg import SolverStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from wb_ik import IkError, IkSettings, WholeBodyIk
 
 from ..contacts import ContactSequence
+from ..rate import RateMonitor
 from ..robot import load_robot
 from ..trajectory import CentroidalState
-from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_POSE, TOPIC_IK_STATE, TOPIC_JOINT_STATES,
-                     TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE, TOPIC_SEQUENCE, TOPIC_STATUS, status_msg)
+from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_POSE, TOPIC_IK_LATEST, TOPIC_IK_STATE,
+                     TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE, TOPIC_SEQUENCE, TOPIC_STATUS, now_s,
+                     status_msg)
 from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_msg, time_from_msg
+from .parameters import IK_PREFIX, declare, ik_gain_specs, ik_node_specs, ik_settings_with, refusal
 
 SOURCE = "ik"
 OUTAGE_PERIODS = 3.0
 """A gap between references longer than this many periods is an outage [-]."""
+KEPT_SEQUENCES = 16
+"""Sequences kept by plan id (references of a plan being replaced still arrive)."""
 
 
 def propagated(reference: CentroidalState, tau: float) -> CentroidalState:
@@ -60,42 +74,70 @@ def propagated(reference: CentroidalState, tau: float) -> CentroidalState:
 class IkNode(CountingNode):
     """Second-order whole-body IK tracking the centroidal reference.
 
-    Parameters (ROS):
+    Parameters (ROS; ranges, descriptions and defaults in
+    :mod:`.parameters`, docs/ros_pipeline.md):
         robot (str): Robot [talos] (a sequence naming another one switches).
         ik_config (str): YAML file of IkSettings ('' = wb_ik's default).
-        rate (float): Expected reference rate [Hz]: the first step integrates
-            over 1 / rate, later ones over the last gap between references
-            (1 / rate again after a gap of more than ``OUTAGE_PERIODS``).
-        max_step (float): Longest IK integration step [s] (default 0.005):
-            a longer gap is split into sub-steps that track the reference
-            propagated with its CoM acceleration.
+        rate (float): Expected reference rate [Hz] in (0, 1000]: the first
+            step integrates over 1 / rate, later ones over the last gap
+            between references (1 / rate again after a gap of more than
+            ``OUTAGE_PERIODS``).
+        max_step (float): Longest IK integration step [s] in (0, 0.1]
+            (default 0.005): a longer gap is split into sub-steps that track
+            the reference propagated with its CoM acceleration.
+        ik.<task>.<gain> (float): The IK's task weights and PD gains
+            (``IkSettings``: ``com``, ``trunk``, ``posture``, ``swing`` with
+            ``weight``, ``kp``, ``kd``; ``angular_momentum`` with ``weight``,
+            ``kd``; ``contact`` with ``kp``, ``kd`` and the integer
+            ``projection_iterations`` in [0, 10]), >= 0 and finite; defaults
+            from ``ik_config``.
         world_frame (str): Frame of the outputs [world].
+        ``rate``, ``max_step`` and the gains are applied from the next IK
+        step on; ``robot``, ``ik_config`` and ``world_frame`` are read-only.
+        A value out of range is refused with the reason, at a set and at
+        start (an override or ``--params-file``: the constructor raises).
     """
 
     def __init__(self, **node_options) -> None:
         super().__init__("ik", **node_options)
-        robot_name = str(self.declare_parameter("robot", "talos").value)
-        config = str(self.declare_parameter("ik_config", "").value)
-        self.rate = float(self.declare_parameter("rate", 100.0).value)
-        self.max_step = float(self.declare_parameter("max_step", 0.005).value)
-        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
-        self.settings = IkSettings.from_yaml(config) if config else IkSettings.from_yaml()
+        self._specs = ik_node_specs()
+        # registered before declaring: an override or --params-file value is checked too
+        self.add_on_set_parameters_callback(self._check_parameters)
+        values = declare(self, self._specs)
+        robot_name = str(values["robot"])
+        config = str(values["ik_config"])
+        self.rate = float(values["rate"])
+        self.max_step = float(values["max_step"])
+        self.world_frame = str(values["world_frame"])
+        settings = IkSettings.from_yaml(config) if config else IkSettings.from_yaml()
+        gains = ik_gain_specs(settings)  # their defaults are the settings file's
+        self._specs += gains
+        self.settings = ik_settings_with(settings, declare(self, gains))
         self._set_robot(robot_name)  # before the publishers: their appearance means "ready"
+        # applying a change needs the IK built above (declaring calls it too)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.joint_state_publisher = self.create_publisher(JointState, TOPIC_JOINT_STATES, QOS_STREAM)
         self.joint_trajectory_publisher = self.create_publisher(JointTrajectory, TOPIC_JOINT_TRAJECTORY,
                                                                 QOS_STREAM)
         self.state_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_IK_STATE, QOS_STREAM)
+        self.latest_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_IK_LATEST, QOS_LATCHED)
         self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE_POSE, QOS_STREAM)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         self.create_subscription(CentroidalStateMsg, TOPIC_REFERENCE, self.on_reference, QOS_STREAM)
         self.sequence: ContactSequence | None = None
         self.start_s = 0.0
+        self._sequences: collections.OrderedDict[int, tuple[ContactSequence, float]] = collections.OrderedDict()
         self._last_time_s: float | None = None
+        self._references = RateMonitor(self.rate)
+        self._failing_since_s: float | None = None
+        self._stale_reported_s = -float("inf")
+        self._failure_reported_s = -float("inf")
         self.steps = 0
         self.failures = 0
         self.com_errors: list[float] = []
         self.ignored = 0
+        self.create_timer(1.0 / self.rate, self._watch)
 
     def _set_robot(self, name: str) -> None:
         self.robot = load_robot(name)
@@ -105,11 +147,42 @@ class IkNode(CountingNode):
         self.joint_names = [model.names[j] for j in range(2, model.njoints)]
         self._initialised = False
 
+    def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Refuse a value out of its parameter's range, saying why."""
+        reason = refusal(self._specs, {parameter.name: parameter.value for parameter in parameters})
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        """Take accepted values: every one from the next IK step on."""
+        values = {parameter.name: parameter.value for parameter in parameters}
+        self.rate = float(values.get("rate", self.rate))
+        self.max_step = float(values.get("max_step", self.max_step))
+        gains = {name: value for name, value in values.items() if name.startswith(IK_PREFIX)}
+        if gains:
+            self.settings = ik_settings_with(self.settings, gains)
+            self.ik.settings = self.settings  # WholeBodyIk.step reads its settings once per step
+
     def _on_sequence(self, msg: ContactSequenceMsg) -> None:
         sequence, start_s = sequence_from_msg(msg)
         if sequence.robot != self.robot.config.name:
             self._set_robot(sequence.robot)
-        self.sequence, self.start_s = sequence, start_s
+        self._sequences[sequence.plan_id] = (sequence, start_s)
+        while len(self._sequences) > KEPT_SEQUENCES:
+            self._sequences.popitem(last=False)
+
+    def _watch(self) -> None:
+        """Report references that stopped while a plan runs (once per outage, at most once a second)."""
+        now = now_s(self)
+        running = self.sequence is not None and now < self.start_s + self.sequence.duration
+        if running and self._references.is_stale(now) and not self._references.stale_reported \
+                and now - self._stale_reported_s >= 1.0:
+            self._references.stale_reported, self._stale_reported_s = True, now
+            text = (f"no centroidal_reference for {self._references.gap(now):.2f} s while plan "
+                    f"{self.sequence.plan_id} runs; the IK holds its state")
+            self.get_logger().warning(text)
+            self.status_publisher.publish(status_msg(
+                SOURCE, now, SolverStatus.WARN, plan_id=self.sequence.plan_id,
+                active_plan_id=self.sequence.plan_id, error_reason="stale_reference", message=text))
 
     def on_reference(self, msg: CentroidalStateMsg) -> None:
         """One IK step on a reference of the active plan; never raises (a
@@ -118,17 +191,32 @@ class IkNode(CountingNode):
             self._step(msg)
         except Exception as error:  # noqa: BLE001  (the node must survive any IK failure)
             self.steps += 1
-            self.failures += 1
             self.get_logger().error(f"IK raised: {error!r}\n{traceback.format_exc()}")
-            self.status_publisher.publish(status_msg(
-                SOURCE, time_from_msg(msg.header.stamp), SolverStatus.ERROR, plan_id=msg.plan_id,
-                active_plan_id=msg.plan_id, error_reason="ik_failed", message=f"IK raised: {error!r}"))
+            self._failed(msg, time_from_msg(msg.header.stamp), f"IK raised: {error!r}")
+
+    def _failed(self, msg: CentroidalStateMsg, time_s: float, why: str) -> None:
+        """Count a failed step; report it at once, then once a second while failures go on."""
+        self.failures += 1
+        if self._failing_since_s is None:
+            self._failing_since_s = time_s
+        elif time_s - self._failure_reported_s < 1.0:
+            return
+        self._failure_reported_s = time_s
+        streak = f" (failing since t = {self._failing_since_s:.3f} s)" if time_s > self._failing_since_s else ""
+        duration = self.sequence.duration if self.sequence is not None else 0.0
+        self.status_publisher.publish(status_msg(
+            SOURCE, time_s, SolverStatus.ERROR, plan_id=msg.plan_id, active_plan_id=msg.plan_id,
+            plan_time=time_s - self.start_s, plan_duration=duration, error_reason="ik_failed",
+            message=f"{why}; the IK holds its state{streak}"))
 
     def _step(self, msg: CentroidalStateMsg) -> None:
-        if self.sequence is None or msg.plan_id != self.sequence.plan_id:
-            self.ignored += 1  # a reference of a plan we have not seen yet or replaced
-            return
         time_s = time_from_msg(msg.header.stamp)
+        self._references.event(now_s(self))
+        known = self._sequences.get(msg.plan_id)
+        if known is None:
+            self.ignored += 1  # a reference of a plan whose sequence never reached this node
+            return
+        self.sequence, self.start_s = known
         reference = state_from_msg(msg, self.start_s)
         if not self._initialised:
             # start on the plan's own CoM at the first reference's time
@@ -161,12 +249,10 @@ class IkNode(CountingNode):
             ok, why = False, str(error)
         self.steps += 1
         if not ok:
-            self.failures += 1
-            self.status_publisher.publish(status_msg(
-                SOURCE, time_s, SolverStatus.ERROR, plan_id=msg.plan_id, active_plan_id=msg.plan_id,
-                plan_time=reference.time, plan_duration=self.sequence.duration, error_reason="ik_failed",
-                message=f"IK step failed at plan time {reference.time:.3f} s: {why}"))
+            self.ik.q, self.ik.v = q, v  # hold: a failed step's state is no place to go on from
+            self._failed(msg, time_s, f"IK step failed at plan time {reference.time:.3f} s: {why}")
             return
+        self._failing_since_s = None
         self._publish(msg, q, v, a, reference)
 
     def _publish(self, reference_msg: CentroidalStateMsg, q: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -188,6 +274,7 @@ class IkNode(CountingNode):
                                 np.asarray(momentum.angular).copy(), np.zeros(3))
         out = state_to_msg(state, self.start_s, reference_msg.plan_id, self.world_frame, {})
         self.state_publisher.publish(out)
+        self.latest_publisher.publish(out)
         self.com_errors.append(float(np.linalg.norm(com - reference.com)))
         pose = PoseStamped()
         pose.header = header
@@ -199,14 +286,16 @@ class IkNode(CountingNode):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the node alone: ``python -m centroidal_lpg.nodes.ik_node``."""
-    from .process import spin_node
+    from .process import given, spin_node
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default="talos")
-    parser.add_argument("--ik-config", default="")
-    parser.add_argument("--rate", type=float, default=100.0, help="expected reference rate [Hz]")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
+                                            "or its value in a --ros-args --params-file FILE.")
+    parser.add_argument("--robot")
+    parser.add_argument("--ik-config")
+    parser.add_argument("--rate", type=float, help="expected reference rate [Hz]")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(IkNode, ros_args, {"robot": args.robot, "ik_config": args.ik_config, "rate": args.rate})
+    return spin_node(IkNode, ros_args, given(args))
 
 
 if __name__ == "__main__":

@@ -12,10 +12,19 @@ status; nothing non-finite is ever published. After its last tick
 
 A restarted node (or one started late) gets the running plan from
 ``contact_sequence`` (transient local) and picks it up at its current plan
-time: in closed loop from the newest measured state (it waits, with a WARN
-status, until one arrives), in open loop by re-deriving the plan's own state
-there (:meth:`RecedingHorizon.catch_up`), since an open-loop plan depends on
-nothing but the sequence and the time.
+time, from the robot's current state: the newest measured state in closed
+loop, the IK's whole-body state (``ik/latest_state``, latched) in open loop. It
+waits, with a WARN status once a second, until one arrives (open loop: at
+most ``STATE_WAIT_S``; no IK state then means no IK has moved the robot,
+which stands at rest where the plan starts); it never jumps ahead in the
+plan. A plan that ended
+before the node started is not replayed.
+
+A plan whose OCP preparation fails gets an ERROR status
+(``ocp_prepare_failed``) and is dropped; the running plan stays active. On
+a timer, a tick later than 3 periods (a stall) and a delivered rate below
+90 % of ``rate`` over a second are reported as WARN (``stalled``,
+``rate_missed``).
 
 Plans arriving faster than the ticks never queue: the subscription keeps
 only the newest, each tick activates at most one plan and runs one solve,
@@ -39,19 +48,27 @@ from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
 from lpg_msgs.msg import CentroidalTrajectory as CentroidalTrajectoryMsg
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 from lpg_msgs.msg import SolverStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 
 from ..contacts import ContactSequence
 from ..exceptions import ConfigError, LpgError
 from ..mpc import RecedingHorizon, state_vector, tail
 from ..ocp import OcpSettings
+from ..ocp.settings import CONTROLS
+from ..rate import RateMonitor
 from ..robot import RobotModel, load_robot
 from ..trajectory import CentroidalTrajectory
-from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_REFERENCE, TOPIC_SEQUENCE,
-                     TOPIC_STATUS, TOPIC_TRAJECTORY, now_s, status_msg)
+from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_IK_LATEST, TOPIC_MEASURED, TOPIC_REFERENCE,
+                     TOPIC_SEQUENCE, TOPIC_STATUS, TOPIC_TRAJECTORY, now_s, status_msg)
 from .conversions import (contact_points_world, sequence_from_msg, state_from_msg, state_is_finite,
                           state_to_msg, trajectory_to_msg)
+from .parameters import declare, lpg_specs, ocp_settings_with, refusal
 
 SOURCE = "lpg"
+STATE_WAIT_S = 2.0
+"""Open loop, how long a node that meets a running plan waits for the IK's
+state before it takes the robot to be where the plan started, at rest [s]."""
 
 
 def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> CentroidalTrajectory:
@@ -112,10 +129,19 @@ class TickReport:
 class LpgNode(CountingNode):
     """Receding-horizon centroidal pattern generator.
 
-    Parameters (ROS):
-        rate (float): Tick rate [Hz] (default 100).
-        horizon (float): Horizon length [s] (default 2.0).
-        control (str): ``forces`` or ``wrench``.
+    Parameters (ROS; ranges, descriptions and defaults in
+    :func:`.parameters.lpg_specs`, docs/ros_pipeline.md):
+        rate (float): Tick rate [Hz] in (0, 1000] (default 100). Applied at
+            the next tick: the timer is re-created at the new period.
+        horizon (float): Horizon length [s] in (0, 10] (default 2.0).
+        control (str): ``forces`` or ``wrench`` (default: config/ocp.yaml's).
+        ocp.weight_* (float): The OCP's cost weights (``OcpSettings``), finite
+            and >= 0 (defaults: config/ocp.yaml's).
+            ``horizon``, ``control`` and the weights are applied at the next
+            plan activation: the running plan keeps the receding horizon it
+            was activated with (``settings``, ``horizon``, ``control`` say
+            which), and the activation builds the OCP of the new values
+            (seconds: that tick is late) unless one is cached.
         robot (str): Robot used until a sequence names another.
         closed_loop (bool): Re-plan from ``centroidal_state_measured``.
         compiled (bool): Compiled NLP functions (``OcpSettings.compiled``:
@@ -125,20 +151,27 @@ class LpgNode(CountingNode):
         world_frame (str): Frame of the outputs [world].
         use_timer (bool): Tick from a timer on the node's clock (false: the
             owner calls :meth:`tick`).
+        The last five are read-only. A value out of range is refused with
+        the reason (``SetParametersResult.reason``), at a set and at start
+        (an override or ``--params-file``: the constructor raises).
     """
 
     def __init__(self, **node_options) -> None:
         super().__init__("lpg", **node_options)
-        self.rate = float(self.declare_parameter("rate", 100.0).value)
-        self.horizon = float(self.declare_parameter("horizon", 2.0).value)
-        self.control = str(self.declare_parameter("control", "wrench").value)
-        self.robot_name = str(self.declare_parameter("robot", "talos").value)
-        self.closed_loop = bool(self.declare_parameter("closed_loop", False).value)
-        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
-        use_timer = bool(self.declare_parameter("use_timer", True).value)
-        compiled = bool(self.declare_parameter("compiled", False).value)
-        self.settings = OcpSettings.from_yaml(control=self.control, compiled=compiled)
-        self._horizons: dict[str, RecedingHorizon] = {}
+        shipped = OcpSettings.from_yaml()
+        self._specs = lpg_specs(shipped)
+        # registered before declaring: an override or --params-file value is checked too
+        self.add_on_set_parameters_callback(self._check_parameters)
+        values = declare(self, self._specs)
+        self.rate = float(values["rate"])
+        self.robot_name = str(values["robot"])
+        self.closed_loop = bool(values["closed_loop"])
+        self.world_frame = str(values["world_frame"])
+        use_timer = bool(values["use_timer"])
+        # what the next plan activation takes (the running plan keeps its own: ``settings``)
+        self._requested = (ocp_settings_with(shipped, values), float(values["horizon"]))
+        self._horizons: dict[tuple[str, OcpSettings, float], RecedingHorizon] = {}
+        self.active: ActivePlan | None = None  # before the first _mpc: it looks for the running plan
         self.robot: RobotModel = load_robot(self.robot_name)
         # Build the OCP before the first tick, and before the publishers exist:
         # their appearance in the graph tells a runner that the node is ready.
@@ -149,29 +182,92 @@ class LpgNode(CountingNode):
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         if self.closed_loop:
             self.create_subscription(CentroidalStateMsg, TOPIC_MEASURED, self._on_measured, QOS_STREAM)
+        else:  # open loop the robot is where the IK's motion is: a restarted node resumes there
+            self.create_subscription(CentroidalStateMsg, TOPIC_IK_LATEST, self._on_robot_state, QOS_LATCHED)
         self._lock = threading.Lock()
         self._pending: tuple[ContactSequence, float] | None = None
         self._measured: CentroidalStateMsg | None = None
-        self.active: ActivePlan | None = None
+        self._robot_state: CentroidalStateMsg | None = None
+        self._waiting_reported_s = -float("inf")
+        self._waiting_since_s: float | None = None
+        self._ticks = RateMonitor(self.rate)
         self.superseded = 0
         self.reports: list[TickReport] = []
         self.timer_driven = use_timer
-        if use_timer:
-            self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
+        self._timer = self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self))) if use_timer else None
+        # last: applying a change needs everything above (declaring calls it too)
+        self.add_post_set_parameters_callback(self._apply_parameters)
 
-    def _mpc(self, robot_name: str) -> RecedingHorizon:
-        if robot_name not in self._horizons:
+    def _mpc(self, robot_name: str, next_plan: bool = False) -> RecedingHorizon:
+        """The receding horizon of the running plan; with ``next_plan`` (a plan's
+        activation) the one of the current parameters (``horizon``, ``control``,
+        ``ocp.*``), built on first use and cached per (robot, settings, horizon):
+        the first activation after a change spends the OCP build in its tick."""
+        running = self._running()
+        if not next_plan and running is not None and running.robot.config.name == robot_name:
+            return running
+        settings, horizon_s = self._requested
+        key = (robot_name, settings, horizon_s)
+        if key not in self._horizons:
             robot = load_robot(robot_name)
             try:
-                horizon = RecedingHorizon(robot, self.settings, horizon_s=self.horizon)
+                horizon = RecedingHorizon(robot, settings, horizon_s=horizon_s)
             except ConfigError as error:
-                if not self.settings.compiled:
+                if not settings.compiled:
                     raise
                 self.get_logger().warning(f"{error}; running the OCP interpreted")
-                self.settings = dataclasses.replace(self.settings, compiled=False)
-                horizon = RecedingHorizon(robot, self.settings, horizon_s=self.horizon)
-            self._horizons[robot_name] = horizon
-        return self._horizons[robot_name]
+                settings = dataclasses.replace(settings, compiled=False)
+                self._requested = (settings, horizon_s)
+                key = (robot_name, settings, horizon_s)
+                horizon = RecedingHorizon(robot, settings, horizon_s=horizon_s)
+            self._horizons[key] = horizon
+        if next_plan:
+            # keep one horizon per robot for the parameters, and the running plan's
+            # until the new plan has replaced it (its preparation may fail)
+            self._horizons = {k: mpc for k, mpc in self._horizons.items()
+                              if k[1:] == key[1:] or mpc is running}
+        return self._horizons[key]
+
+    def _running(self) -> RecedingHorizon | None:
+        """The receding horizon holding the active plan's sequence."""
+        active = self.active
+        if active is None:
+            return None
+        return next((mpc for mpc in list(self._horizons.values()) if mpc.sequence is active.sequence), None)
+
+    @property
+    def settings(self) -> OcpSettings:
+        """OCP settings of the running plan (before any plan: of the next)."""
+        running = self._running()
+        return running.settings if running is not None else self._requested[0]
+
+    @property
+    def horizon(self) -> float:
+        """Horizon of the running plan (before any plan: of the next) [s]."""
+        running = self._running()
+        return running.horizon_s if running is not None else self._requested[1]
+
+    @property
+    def control(self) -> str:
+        """Control of the running plan (``forces`` / ``wrench``)."""
+        return self.settings.control
+
+    def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Refuse a value out of its parameter's range or choices, saying why."""
+        reason = refusal(self._specs, {parameter.name: parameter.value for parameter in parameters})
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        """Take accepted values: ``rate`` from the next tick, the OCP's at the
+        next plan activation (see the class docstring)."""
+        values = {parameter.name: parameter.value for parameter in parameters}
+        if "rate" in values:
+            self.rate = float(values["rate"])
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+                self._timer = self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
+        settings, horizon_s = self._requested
+        self._requested = (ocp_settings_with(settings, values), float(values.get("horizon", horizon_s)))
 
     def _on_sequence(self, msg: ContactSequenceMsg) -> None:
         sequence, start_s = sequence_from_msg(msg)
@@ -185,71 +281,97 @@ class LpgNode(CountingNode):
             with self._lock:
                 self._measured = msg
 
+    def _on_robot_state(self, msg: CentroidalStateMsg) -> None:
+        if state_is_finite(msg):
+            with self._lock:
+                self._robot_state = msg
+
     @property
     def done(self) -> bool:
         """True when the active plan is done and no other plan waits."""
         return self.active is not None and self.active.done and self._pending is None
 
-    def _activate(self, time_s: float) -> tuple[str, bool]:
+    def _activate(self, time_s: float) -> str:
         """Switch to the newest pending plan if its start has come.
 
         Returns:
-            Why a plan that is due stays pending ('' when none waits or it
-            was activated), and whether the plan was caught up open loop.
+            Why a plan that is due stays pending ('' when none waits, or it
+            was activated or dropped).
         """
         with self._lock:
             pending = self._pending
             if pending is None or pending[1] > time_s + 1e-9:
-                return "", False
-            measured = self._measured
+                return ""
+            measured = self._measured if self.closed_loop else self._robot_state
         sequence, start_s = pending
         plan_time = time_s - start_s
         # A fresh node (first start or restart) meeting a plan that is already
-        # running has no state of its own to continue from.
+        # running has no state of its own to continue from: the robot's is the one.
         joined_late = self.active is None and plan_time > 1.0 / self.rate + 1e-9
-        if joined_late and self.closed_loop and measured is None:
-            # planning mid-walk from the plan's initial rest state would yank the robot back
-            return f"plan {sequence.plan_id} running for {plan_time:.3f} s: waiting for a measured state", False
-        state = None
-        if measured is not None:
-            state = state_from_msg(measured, start_s)
+        if joined_late and plan_time >= sequence.duration:
+            self._drop(pending)
+            self.active = ActivePlan(sequence, start_s, done=True)
+            self.get_logger().info(f"plan {sequence.plan_id} ended {plan_time - sequence.duration:.3f} s "
+                                   "before this node started: not replayed")
+            return ""
+        topic = TOPIC_MEASURED if self.closed_loop else TOPIC_IK_LATEST
+        state, how = None, "from rest"
+        if joined_late and measured is None:
+            if self._waiting_since_s is None:
+                self._waiting_since_s = time_s
+            if self.closed_loop or time_s - self._waiting_since_s < STATE_WAIT_S:
+                # planning mid-walk from the plan's initial rest state would yank the robot back
+                return (f"plan {sequence.plan_id} running for {plan_time:.3f} s: waiting for the robot's state "
+                        f"on {topic}")
+            how = f"from rest: no IK ever published on {topic}, the robot has not moved"
+        self._waiting_since_s = None
+        if measured is not None and (self.closed_loop or joined_late):
+            state, how = state_from_msg(measured, start_s), f"from the robot's state ({topic})"
         elif self.active is not None and self.active.last is not None:
-            state = self.active.last.state_at(time_s - self.active.start_s)
+            state, how = self.active.last.state_at(time_s - self.active.start_s), "from the previous plan"
         robot = load_robot(sequence.robot)
         x0 = None if state is None else state_vector(state, robot.mass)
-        mpc = self._mpc(sequence.robot)
-        mpc.set_sequence(sequence, x0=x0)
-        caught_up = joined_late and state is None
-        if caught_up:
-            # on a wall clock the catch-up takes time: catch up to the clock, not to the tick's start
-            caught = mpc.catch_up((lambda: now_s(self) - start_s) if self.timer_driven else (lambda: plan_time))
-            if caught is not None and not caught.ok:
-                return f"plan {sequence.plan_id}: catching up to {plan_time:.3f} s failed: {caught.message}", False
+        try:
+            self._mpc(sequence.robot, next_plan=True).set_sequence(sequence, x0=x0)
+        except Exception as error:  # noqa: BLE001  (a plan that cannot be prepared must not stop the robot)
+            self._drop(pending)
+            running = self.active.sequence.plan_id if self.active is not None else 0
+            text = f"plan {sequence.plan_id} could not be prepared ({error!r}); plan {running} stays active"
+            self.get_logger().error(text + "\n" + traceback.format_exc())
+            self.status_publisher.publish(status_msg(
+                SOURCE, time_s, SolverStatus.ERROR, plan_id=sequence.plan_id, active_plan_id=running,
+                formulation=self.control, horizon=self.horizon, error_reason="ocp_prepare_failed", message=text))
+            return ""
+        self._drop(pending)
+        self.robot = robot
+        self.active = ActivePlan(sequence, start_s)
+        self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
+                               f"(plan time {plan_time:.3f} s, {how})")
+        return ""
+
+    def _drop(self, pending: tuple[ContactSequence, float]) -> None:
         with self._lock:
             if self._pending is pending:
                 self._pending = None
-        self.robot = robot
-        self.active = ActivePlan(sequence, start_s)
-        how = ("from the measured state" if measured is not None else
-               "caught up open loop" if joined_late else "from the previous plan" if state is not None
-               else "from rest")
-        self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
-                               f"(plan time {plan_time:.3f} s, {how})")
-        return "", caught_up
+
+    def _warn(self, time_s: float, reason: str, text: str, plan_id: int = 0) -> None:
+        self.get_logger().warning(text)
+        self.status_publisher.publish(status_msg(SOURCE, time_s, SolverStatus.WARN, plan_id=plan_id,
+                                                 active_plan_id=plan_id, formulation=self.control,
+                                                 horizon=self.horizon, error_reason=reason, message=text))
 
     def tick(self, time_s: float) -> TickReport:
         """One receding-horizon step at absolute time ``time_s`` [s]."""
-        waiting, caught_up = self._activate(time_s)
-        if caught_up and self.timer_driven:
-            time_s = now_s(self)  # the catch-up took wall time: plan from now, not from the tick's start
+        if self.timer_driven:
+            for problem in self._ticks.event(time_s):
+                self._warn(time_s, "stalled" if problem.startswith("stalled") else "rate_missed", problem,
+                           self.active.sequence.plan_id if self.active else 0)
+        waiting = self._activate(time_s)
         active = self.active
         if waiting:  # only a fresh node waits: nothing is active yet
-            with self._lock:
-                sequence, start_s = self._pending
-            self.status_publisher.publish(status_msg(
-                SOURCE, time_s, SolverStatus.WARN, plan_id=sequence.plan_id, formulation=self.control,
-                horizon=self.horizon, plan_time=time_s - start_s, plan_duration=sequence.duration,
-                error_reason="waiting", message=waiting))
+            if time_s - self._waiting_reported_s >= 1.0:
+                self._waiting_reported_s = time_s
+                self._warn(time_s, "waiting", waiting)
             report = TickReport(time_s, 0, False, False, False, 0.0, False)
             self.reports.append(report)
             return report
@@ -315,21 +437,30 @@ class LpgNode(CountingNode):
         return report
 
 
+def parse_args(argv: list[str] | None = None) -> tuple[dict, list[str]]:
+    """The parameters the command line sets, and the rest (``--ros-args ...``)."""
+    from .process import given
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
+                                            "or its value in a --ros-args --params-file FILE.")
+    parser.add_argument("--robot")
+    parser.add_argument("--rate", type=float, help="[Hz]")
+    parser.add_argument("--horizon", type=float, help="[s]")
+    parser.add_argument("--control", choices=CONTROLS, help="default: config/ocp.yaml's")
+    parser.add_argument("--closed-loop", action="store_true", default=None)
+    parser.add_argument("--compiled", action="store_true", default=None,
+                        help="compiled NLP functions (cached gcc build)")
+    args, ros_args = parser.parse_known_args(argv)
+    return given(args), ros_args
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the node alone: ``python -m centroidal_lpg.nodes.lpg_node --rate 100``."""
     from .process import spin_node
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default="talos")
-    parser.add_argument("--rate", type=float, default=100.0, help="[Hz]")
-    parser.add_argument("--horizon", type=float, default=2.0, help="[s]")
-    parser.add_argument("--control", choices=("forces", "wrench"), default="forces")
-    parser.add_argument("--closed-loop", action="store_true")
-    parser.add_argument("--compiled", action="store_true", help="compiled NLP functions (cached gcc build)")
-    args, ros_args = parser.parse_known_args(argv)
-    return spin_node(LpgNode, ros_args, {"robot": args.robot, "rate": args.rate, "horizon": args.horizon,
-                                         "control": args.control, "closed_loop": args.closed_loop,
-                                         "compiled": args.compiled})
+    parameters, ros_args = parse_args(argv)
+    return spin_node(LpgNode, ros_args, parameters)
 
 
 if __name__ == "__main__":

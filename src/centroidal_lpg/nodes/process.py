@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import signal
 import subprocess
 import sys
@@ -27,15 +28,25 @@ def spin_node(node_class: type, ros_args: list[str], parameters: dict) -> int:
     """
     default_ros_environment()
     rclpy.init(args=[sys.argv[0], *ros_args])
-    node = node_class(parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
+    node = None
     try:
+        # a SIGINT while the node is built (the lpg builds its OCP) stops it cleanly too
+        node = node_class(parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def given(args: argparse.Namespace) -> dict:
+    """The flags given on the command line, as parameters: a flag left out
+    (None) overrides nothing, so the node's default or a ``--ros-args
+    --params-file`` value applies (an override beats the file in rclpy)."""
+    return {name: value for name, value in vars(args).items() if value is not None}
 
 
 def stop_processes(processes: list[subprocess.Popen], timeout_s: float = 10.0) -> None:

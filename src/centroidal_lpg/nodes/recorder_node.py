@@ -70,6 +70,10 @@ class RecorderNode(Node):
         live_port (int): TCP port of the live view, a Foxglove WebSocket server that
             forwards every recorded message (0 = off).
         live_host (str): Address the live view binds to [127.0.0.1: this machine only].
+        skip_topics (str[]): Topics never subscribed to [/contact_plan: the
+            contact_sequence node must be its only subscriber, so that a
+            publisher sending once on the first match reaches it; the plans
+            are recorded from its copy, ``/contact_plan/received``].
     """
 
     def __init__(self, **node_options) -> None:
@@ -87,7 +91,7 @@ class RecorderNode(Node):
         self.writer = BagWriter(fresh_bag_path(requested), flush_period)
         self.bag_path = self.writer.path
         self._recorded: dict[str, object] = {}
-        self._skipped: set[str] = set()
+        self._skipped: set[str] = set(self.declare_parameter("skip_topics", ["/contact_plan"]).value)
         self.get_logger().info(f"recording into {self.bag_path}")
         if self.live is not None:
             self.get_logger().info(f"live view (Foxglove) on {self.live.url}")

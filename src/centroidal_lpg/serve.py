@@ -1,0 +1,361 @@
+"""The whole suite as a service that waits for plans (``make serve``):
+
+    python -m centroidal_lpg.serve [--robot talos] [--rate 100] [--horizon 2.0]
+        [--control wrench] [--bag bags/serve_<date>] [--single-process]
+        [--scenario NAME] [--sim] [--live-port 8765] [--compiled] [--max-restarts 3]
+
+Starts contact_sequence, lpg, ik, recorder and viz (``--sim`` adds the
+MuJoCo sim in closed loop, which then needs ``--scenario`` to place the
+robot) on the wall clock, prints one line starting with ``serve: ready for
+plans`` once every node is up and the recorder is subscribed to every topic,
+then waits for plans on ``contact_plan`` until SIGINT or SIGTERM; it then
+stops every node (the recorder last, which closes the bag) within
+``STOP_TIMEOUT_S`` and prints ``serve: bag <path>``.
+
+By default each node runs in its own process, supervised: a node that dies
+is reported (a line ``serve: node <name> died (exit <code>)`` and a
+``lpg/status`` ERROR from source ``serve``, ``error_reason = node_died``)
+and restarted, at most ``--max-restarts`` times per node; the others keep
+running. A restarted recorder writes a new bag beside the first.
+``--single-process`` runs every node in this process instead (no
+supervision: a node's callbacks catch their own errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .nodes.common import TOPIC_PLAN, TOPIC_STATUS, default_ros_environment
+
+STOP_TIMEOUT_S = 10.0
+"""Longest time from SIGINT / SIGTERM to every node stopped and the bag closed [s]."""
+START_TIMEOUT_S = 180.0
+"""Longest start of one node (the lpg compiles its OCP on a machine's first run) [s]."""
+READY_LINE = "serve: ready for plans"
+SOURCE = "serve"
+
+
+@dataclass(frozen=True)
+class ServeOptions:
+    """The command-line options."""
+
+    robot: str = "talos"
+    rate: float = 100.0
+    horizon: float = 2.0
+    control: str = ""
+    bag: str = ""
+    single_process: bool = False
+    scenario: str = ""
+    sim: bool = False
+    live_port: int = 8765
+    compiled: bool = False
+    max_restarts: int = 3
+
+    def bag_path(self) -> Path:
+        """Requested bag folder (bags/serve_<date> by default)."""
+        return Path(self.bag) if self.bag else Path("bags") / f"serve_{time.strftime('%Y%m%d_%H%M%S')}"
+
+
+@dataclass
+class NodeProcess:
+    """One supervised node process.
+
+    Attributes:
+        name: Node name (for people).
+        command: Its command line.
+        ready_topic: A topic the node publishes once it is ready.
+        process: The running process.
+        restarts: How often it was restarted.
+    """
+
+    name: str
+    command: list[str]
+    ready_topic: str
+    process: subprocess.Popen | None = None
+    restarts: int = 0
+
+
+def _die_with_parent() -> None:
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+def _say(text: str) -> None:
+    print(f"serve: {text}", flush=True)
+
+
+def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
+    """The suite's nodes in start order: the recorder first (it records
+    everything), contact_sequence last (the scenario given at start is
+    admitted once every node can take it)."""
+    python = [sys.executable, "-m"]
+    control = ["--control", options.control] if options.control else []
+    lpg = (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
+                     "--horizon", str(options.horizon)] + control
+           + (["--closed-loop"] if options.sim else []) + (["--compiled"] if options.compiled else []))
+    nodes = [
+        NodeProcess("recorder", python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag),
+                                          "--live-port", str(options.live_port)], "/rosout"),
+        NodeProcess("lpg", lpg, "/centroidal_reference"),
+        NodeProcess("ik", python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
+                                    "--rate", str(options.rate)], "/joint_states"),
+        NodeProcess("viz", python + ["centroidal_lpg.nodes.viz_node", "--robot", options.robot,
+                                     "--scenario", options.scenario], "/robot_description"),
+    ]
+    if options.sim:
+        nodes.append(NodeProcess("sim", python + ["wb_ik.sim.node", "--robot", options.robot, "--scenario",
+                                                  options.scenario, "--ros-args", "-r",
+                                                  "joint_states:=sim/joint_states"], "/centroidal_state_measured"))
+    nodes.append(NodeProcess("contact_sequence", python + [
+        "centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot, "--scenario", options.scenario,
+        "--start-delay", "1.0", "--horizon", str(options.horizon)], "/contact_sequence"))
+    return nodes
+
+
+class Supervisor:
+    """Starts, watches, restarts and stops the node processes.
+
+    Args:
+        options: The command-line options.
+        watcher: An rclpy node of this process (graph queries and status).
+    """
+
+    def __init__(self, options: ServeOptions, watcher) -> None:
+        from lpg_msgs.msg import SolverStatus
+
+        from .bag.writer import fresh_bag_path
+        from .nodes.common import QOS_STREAM
+
+        self.options = options
+        self.watcher = watcher
+        self.bags = [fresh_bag_path(options.bag_path())]
+        self.nodes = node_processes(options, self.bags[0])
+        self.status = watcher.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
+        self.deaths = 0
+
+    def _spawn(self, node: NodeProcess, timeout_s: float = START_TIMEOUT_S) -> None:
+        import rclpy
+
+        before = self.watcher.count_publishers(node.ready_topic)
+        # its own process group: a Ctrl-C reaches this supervisor only, which stops the nodes in order;
+        # and the node gets SIGTERM if this process dies (no orphans on the DDS domain)
+        node.process = subprocess.Popen(node.command, env=os.environ.copy(), process_group=0,
+                                        preexec_fn=_die_with_parent)
+        deadline = time.monotonic() + timeout_s
+        while self.watcher.count_publishers(node.ready_topic) <= before:
+            rclpy.spin_once(self.watcher, timeout_sec=0.05)
+            if node.process.poll() is not None:
+                raise RuntimeError(f"node {node.name} exited during its start (exit {node.process.returncode})")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"node {node.name} did not start within {timeout_s:.0f} s")
+
+    def start(self) -> None:
+        """Start every node in order, each once the previous one is ready."""
+        for node in self.nodes:
+            self._spawn(node)
+
+    def recorder_ready(self) -> bool:
+        """The recorder subscribes to every topic that has a publisher."""
+        for topic, _ in self.watcher.get_topic_names_and_types():
+            if topic == "/" + TOPIC_PLAN or not self.watcher.get_publishers_info_by_topic(topic):
+                continue
+            if not any(info.node_name == "recorder" for info in self.watcher.get_subscriptions_info_by_topic(topic)):
+                return False
+        return True
+
+    def check(self) -> None:
+        """Report and restart a node that died (bounded)."""
+        from lpg_msgs.msg import SolverStatus
+
+        from .bag.writer import fresh_bag_path
+        from .nodes.common import now_s, status_msg
+
+        for node in self.nodes:
+            code = node.process.poll() if node.process is not None else None
+            if code is None:
+                continue
+            self.deaths += 1
+            text = f"node {node.name} died (exit {code})"
+            retry = node.restarts < self.options.max_restarts
+            text += f"; restarting it ({node.restarts + 1}/{self.options.max_restarts})" if retry else \
+                f"; it was restarted {node.restarts} times already: left stopped"
+            _say(text)
+            self.status.publish(status_msg(SOURCE, now_s(self.watcher), SolverStatus.ERROR,
+                                           error_reason="node_died", message=text))
+            node.process = None
+            if not retry:
+                continue
+            node.restarts += 1
+            if node.name == "recorder":  # a new bag: the old one keeps what it recorded
+                self.bags.append(fresh_bag_path(self.options.bag_path()))
+                node.command[node.command.index("--bag") + 1] = str(self.bags[-1])
+            try:
+                self._spawn(node)
+                _say(f"node {node.name} restarted")
+            except RuntimeError as error:
+                _say(str(error))
+
+    def stop(self) -> None:
+        """SIGINT every node, the recorder last; SIGKILL what still runs at the deadline."""
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        recorder = [n for n in self.nodes if n.name == "recorder"]
+        for group, share in ([n for n in self.nodes if n.name != "recorder"], 0.5), (recorder, 1.0):
+            running = [n.process for n in group if n.process is not None and n.process.poll() is None]
+            for process in running:
+                process.send_signal(signal.SIGINT)
+            until = time.monotonic() + share * (deadline - time.monotonic())
+            for process in running:
+                try:
+                    process.wait(timeout=max(0.0, until - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
+
+
+def _stop_requested() -> threading.Event:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def serve_processes(options: ServeOptions) -> list[Path]:
+    """One supervised process per node; returns the bags."""
+    import rclpy
+
+    default_ros_environment()
+    stop = _stop_requested()
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    watcher = rclpy.create_node("serve")
+    supervisor = Supervisor(options, watcher)
+    try:
+        supervisor.start()
+        while not supervisor.recorder_ready() and not stop.is_set():
+            rclpy.spin_once(watcher, timeout_sec=0.05)
+        _ready(options, supervisor.bags[0])
+        while not stop.is_set():
+            rclpy.spin_once(watcher, timeout_sec=0.1)
+            if not stop.is_set():
+                supervisor.check()
+    finally:
+        supervisor.stop()
+        watcher.destroy_node()
+        rclpy.try_shutdown()
+    return supervisor.bags
+
+
+def serve_single_process(options: ServeOptions) -> list[Path]:
+    """Every node in this process on the wall clock; returns the bag."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from .bag.writer import fresh_bag_path
+    from .nodes.contact_sequence_node import ContactSequenceNode
+    from .nodes.ik_node import IkNode
+    from .nodes.lpg_node import LpgNode
+    from .nodes.recorder_node import RecorderNode
+    from .nodes.viz_node import VizNode
+
+    default_ros_environment()
+    stop = _stop_requested()
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+
+    def params(**values) -> dict:
+        return {"parameter_overrides": [Parameter(k, value=v) for k, v in values.items()]}
+
+    bag = fresh_bag_path(options.bag_path())
+    recorder = RecorderNode(**params(bag=str(bag), live_port=options.live_port))
+    lpg_values = dict(robot=options.robot, rate=float(options.rate), horizon=float(options.horizon),
+                      compiled=options.compiled)
+    if options.control:
+        lpg_values["control"] = options.control
+    nodes = [recorder, LpgNode(**params(**lpg_values)),
+             IkNode(**params(robot=options.robot, rate=float(options.rate))),
+             VizNode(**params(robot=options.robot, scenario=options.scenario))]
+    executor = MultiThreadedExecutor(num_threads=4)
+    for node in nodes:
+        executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        while not stop.is_set() and not all(_recorded(recorder, node) for node in nodes):
+            recorder.discover()
+            time.sleep(0.05)
+        sequence_node = ContactSequenceNode(**params(robot=options.robot, scenario=options.scenario,
+                                                     start_delay=1.0, horizon=float(options.horizon)))
+        executor.add_node(sequence_node)
+        nodes.append(sequence_node)
+        while not stop.is_set() and not _recorded(recorder, sequence_node):
+            recorder.discover()
+            time.sleep(0.05)
+        _ready(options, bag)
+        stop.wait()
+    finally:
+        executor.shutdown(timeout_sec=STOP_TIMEOUT_S / 2)
+        recorder.close()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return [bag]
+
+
+def _recorded(recorder, node) -> bool:
+    """The recorder records every topic ``node`` publishes on (but contact_plan)."""
+    topics = {name for name, _ in node.get_publisher_names_and_types_by_node(node.get_name(), node.get_namespace())}
+    return all(topic in recorder.counts for topic in topics if topic not in ("/parameter_events", "/rosout"))
+
+
+def _ready(options: ServeOptions, bag: Path) -> None:
+    live = f", live view ws://127.0.0.1:{options.live_port}" if options.live_port else ""
+    mode = "one process" if options.single_process else "one process per node"
+    _say(f"ready for plans on /{TOPIC_PLAN} (robot {options.robot}, lpg {options.rate:g} Hz, horizon "
+         f"{options.horizon:g} s, {options.control or 'config/ocp.yaml control'}, {mode}; bag {bag}{live}); "
+         "answers on /lpg/status; Ctrl-C stops")
+
+
+def parse_args(argv: list[str] | None = None) -> ServeOptions:
+    """Options from the command line."""
+    parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.serve", description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="talos", help="name in config/robots")
+    parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
+    parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
+    parser.add_argument("--control", choices=("forces", "wrench"), default="",
+                        help="OCP formulation (default: config/ocp.yaml's)")
+    parser.add_argument("--bag", default="", help="bag folder (default bags/serve_<date>)")
+    parser.add_argument("--single-process", action="store_true", help="every node in this process")
+    parser.add_argument("--scenario", default="", help="a plan admitted at start (name or YAML path)")
+    parser.add_argument("--sim", action="store_true", help="the robot in MuJoCo, closed loop (needs --scenario)")
+    parser.add_argument("--live-port", type=int, default=8765, help="Foxglove WebSocket port on 127.0.0.1 (0: off)")
+    parser.add_argument("--compiled", action="store_true", help="compiled OCP functions (first run: gcc)")
+    parser.add_argument("--max-restarts", type=int, default=3, help="restarts per node before giving up")
+    args = parser.parse_args(argv)
+    if args.sim and (args.single_process or not args.scenario):
+        parser.error("--sim runs one process per node and needs --scenario (where the robot stands)")
+    if not 0 <= args.live_port <= 65535:
+        parser.error(f"--live-port {args.live_port} is not a port")
+    return ServeOptions(args.robot, args.rate, args.horizon, args.control, args.bag, args.single_process,
+                        args.scenario, args.sim, args.live_port, args.compiled, args.max_restarts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Serve until SIGINT / SIGTERM; prints the bag(s)."""
+    options = parse_args(argv)
+    bags = (serve_single_process if options.single_process else serve_processes)(options)
+    for bag in bags:
+        _say(f"bag {bag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
