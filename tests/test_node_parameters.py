@@ -129,7 +129,7 @@ def test_rate_applies_at_once(lpg):
 
     result, = lpg.set_parameters([Parameter("rate", value=50.0)])
     assert result.successful, result.reason
-    assert lpg.rate == 50.0
+    assert lpg.rate == 50.0 and lpg._ticks.rate_hz == 50.0  # and the missed-rate watch
     lpg.set_parameters([Parameter("rate", value=100.0)])
 
 
@@ -250,8 +250,9 @@ def test_ik_gains_apply_from_the_next_step_and_bad_ones_are_refused(ik):
     from rclpy.parameter import Parameter
 
     results = ik.set_parameters([Parameter("ik.com.kp", value=300.0), Parameter("ik.swing.weight", value=5e3),
-                                 Parameter("max_step", value=0.01)])
+                                 Parameter("max_step", value=0.01), Parameter("rate", value=50.0)])
     assert all(result.successful for result in results), [result.reason for result in results]
+    assert ik.rate == 50.0 and ik._references.rate_hz == 50.0
     # WholeBodyIk.step reads these settings at its start
     assert (ik.ik.settings.com.kp, ik.ik.settings.swing.weight, ik.max_step) == (300.0, 5e3, 0.01)
     assert ik.ik.settings.com.kd == ik.settings.com.kd  # the other gains untouched

@@ -114,8 +114,6 @@ class IkNode(CountingNode):
         self._specs += gains
         self.settings = ik_settings_with(settings, declare(self, gains))
         self._set_robot(robot_name)  # before the publishers: their appearance means "ready"
-        # applying a change needs the IK built above (declaring calls it too)
-        self.add_post_set_parameters_callback(self._apply_parameters)
         self.joint_state_publisher = self.create_publisher(JointState, TOPIC_JOINT_STATES, QOS_STREAM)
         self.joint_trajectory_publisher = self.create_publisher(JointTrajectory, TOPIC_JOINT_TRAJECTORY,
                                                                 QOS_STREAM)
@@ -138,6 +136,8 @@ class IkNode(CountingNode):
         self.com_errors: list[float] = []
         self.ignored = 0
         self.create_timer(1.0 / self.rate, self._watch)
+        # last: applying a change needs the IK and the reference watch (declaring calls it too)
+        self.add_post_set_parameters_callback(self._apply_parameters)
 
     def _set_robot(self, name: str) -> None:
         self.robot = load_robot(name)
@@ -156,6 +156,7 @@ class IkNode(CountingNode):
         """Take accepted values: every one from the next IK step on."""
         values = {parameter.name: parameter.value for parameter in parameters}
         self.rate = float(values.get("rate", self.rate))
+        self._references.rate_hz = self.rate  # a stale reference is 3 periods of the new rate
         self.max_step = float(values.get("max_step", self.max_step))
         gains = {name: value for name, value in values.items() if name.startswith(IK_PREFIX)}
         if gains:

@@ -263,6 +263,7 @@ class LpgNode(CountingNode):
         values = {parameter.name: parameter.value for parameter in parameters}
         if "rate" in values:
             self.rate = float(values["rate"])
+            self._ticks.rate_hz = self.rate  # the stall / missed-rate watch expects the new rate
             if self._timer is not None:
                 self.destroy_timer(self._timer)
                 self._timer = self.create_timer(1.0 / self.rate, lambda: self.tick(now_s(self)))
