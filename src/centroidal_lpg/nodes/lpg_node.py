@@ -341,7 +341,8 @@ class LpgNode(CountingNode):
             self.get_logger().error(text + "\n" + traceback.format_exc())
             self.status_publisher.publish(status_msg(
                 SOURCE, time_s, SolverStatus.ERROR, plan_id=sequence.plan_id, active_plan_id=running,
-                formulation=self.control, horizon=self.horizon, error_reason="ocp_prepare_failed", message=text))
+                formulation=self.control, horizon=self.horizon, plan_time=plan_time, plan_duration=sequence.duration,
+                error_reason="ocp_prepare_failed", message=text))
             return ""
         self._drop(pending)
         self.robot = robot
@@ -355,24 +356,31 @@ class LpgNode(CountingNode):
             if self._pending is pending:
                 self._pending = None
 
-    def _warn(self, time_s: float, reason: str, text: str, plan_id: int = 0) -> None:
+    def _warn(self, time_s: float, reason: str, text: str, about: tuple[ContactSequence, float]) -> None:
+        """A WARN about ``about`` (sequence, start [s]), with its plan time and duration, so that a
+        reader of plan_time >= plan_duration (the plan is done) is never misled by a warning."""
         self.get_logger().warning(text)
+        plan_id, plan_time, duration = about[0].plan_id, time_s - about[1], about[0].duration
         self.status_publisher.publish(status_msg(SOURCE, time_s, SolverStatus.WARN, plan_id=plan_id,
                                                  active_plan_id=plan_id, formulation=self.control,
-                                                 horizon=self.horizon, error_reason=reason, message=text))
+                                                 horizon=self.horizon, plan_time=plan_time,
+                                                 plan_duration=duration, error_reason=reason, message=text))
 
     def tick(self, time_s: float) -> TickReport:
         """One receding-horizon step at absolute time ``time_s`` [s]."""
         if self.timer_driven:
             for problem in self._ticks.event(time_s):
-                self._warn(time_s, "stalled" if problem.startswith("stalled") else "rate_missed", problem,
-                           self.active.sequence.plan_id if self.active else 0)
+                if self.active is not None and not self.active.done:  # late ticks matter while a plan runs
+                    self._warn(time_s, "stalled" if problem.startswith("stalled") else "rate_missed", problem,
+                               (self.active.sequence, self.active.start_s))
         waiting = self._activate(time_s)
         active = self.active
         if waiting:  # only a fresh node waits: nothing is active yet
             if time_s - self._waiting_reported_s >= 1.0:
                 self._waiting_reported_s = time_s
-                self._warn(time_s, "waiting", waiting)
+                with self._lock:
+                    pending = self._pending
+                self._warn(time_s, "waiting", waiting, pending)
             report = TickReport(time_s, 0, False, False, False, 0.0, False)
             self.reports.append(report)
             return report
