@@ -35,8 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contacts import ContactPhase, ContactSequence, validate_sequence
+from .cwc import PAPER_ALPHA, ExactCwc, build_quadratic_cwc
 from .exceptions import PlanError
 from .ocp.grid import MIN_PIECE
+from .ocp.settings import TUNED_ALPHA
 from .robot import RobotConfig
 
 
@@ -219,26 +221,24 @@ class ConeCheck:
 
     Args:
         robot: Robot config (contact points of each effector).
-        alpha: The OCP's CWC inner scaling (a number; ``tuned`` starts from
-            the paper's 0.3).
+        alpha: The OCP's CWC inner scaling (a number, or ``tuned``: the
+            paper's 0.3, where the tuning starts).
     """
 
-    def __init__(self, robot: RobotConfig, alpha: float) -> None:
+    def __init__(self, robot: RobotConfig, alpha: float | str) -> None:
         self.robot = robot
-        self.alpha = float(alpha)
-        self._built: dict[bytes, None] = {}
+        self.alpha = PAPER_ALPHA if alpha == TUNED_ALPHA else float(alpha)
+        self._built: set[bytes] = set()
 
     def __call__(self, sequence: ContactSequence) -> None:
-        from .cwc import ExactCwc, build_quadratic_cwc
-
         for index, phase in enumerate(sequence.phases):
-            points = np.vstack([patch.points_world(self.robot.effectors[patch.effector].points_in_contact_frame)
-                                for patch in phase.contacts])
-            normals = np.vstack([np.tile(patch.normal_world, (len(self.robot.effectors[patch.effector]
-                                                                   .points_in_contact_frame), 1))
-                                 for patch in phase.contacts])
-            mus = np.concatenate([np.full(len(self.robot.effectors[patch.effector].points_in_contact_frame),
-                                          patch.friction_coefficient) for patch in phase.contacts])
+            points, normals, mus = [], [], []
+            for patch in phase.contacts:
+                local = self.robot.effectors[patch.effector].points_in_contact_frame
+                points.append(patch.points_world(local))
+                normals.append(np.tile(patch.normal_world, (len(local), 1)))
+                mus.append(np.full(len(local), patch.friction_coefficient))
+            points, normals, mus = np.vstack(points), np.vstack(normals), np.concatenate(mus)
             key = points.tobytes() + normals.tobytes() + mus.tobytes()
             if key in self._built:
                 continue
@@ -251,7 +251,7 @@ class ConeCheck:
                                 f"{error}", phase=index, field="contacts") from None
             if len(self._built) > 4096:
                 self._built.clear()
-            self._built[key] = None
+            self._built.add(key)
 
 
 def admit(sequence: ContactSequence, robot: RobotConfig, limits: AdmissionLimits, horizon_s: float,

@@ -34,11 +34,6 @@ class RateMonitor:
         self._longest = 0.0
         self.stale_reported = False
 
-    @property
-    def last(self) -> float | None:
-        """Time of the newest event [s]."""
-        return self._times[-1] if self._times else None
-
     def gap(self, time_s: float) -> float:
         """Time since the newest event [s] (0 before any)."""
         return 0.0 if not self._times else time_s - self._times[-1]

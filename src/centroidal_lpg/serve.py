@@ -24,16 +24,24 @@ supervision: a node's callbacks catch their own errors).
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from .nodes.common import TOPIC_PLAN, TOPIC_STATUS, default_ros_environment
+import rclpy
+from lpg_msgs.msg import SolverStatus
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from .bag.writer import fresh_bag_path
+from .nodes.common import QOS_STREAM, TOPIC_PLAN, TOPIC_STATUS, default_ros_environment, now_s, status_msg
 
 STOP_TIMEOUT_S = 10.0
 """Longest time from SIGINT / SIGTERM to every node stopped and the bag closed [s]."""
@@ -84,8 +92,6 @@ class NodeProcess:
 
 
 def _die_with_parent() -> None:
-    import ctypes
-
     pr_set_pdeathsig = 1
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
@@ -130,12 +136,7 @@ class Supervisor:
         watcher: An rclpy node of this process (graph queries and status).
     """
 
-    def __init__(self, options: ServeOptions, watcher) -> None:
-        from lpg_msgs.msg import SolverStatus
-
-        from .bag.writer import fresh_bag_path
-        from .nodes.common import QOS_STREAM
-
+    def __init__(self, options: ServeOptions, watcher: Node) -> None:
         self.options = options
         self.watcher = watcher
         self.bags = [fresh_bag_path(options.bag_path())]
@@ -144,8 +145,6 @@ class Supervisor:
         self.deaths = 0
 
     def _spawn(self, node: NodeProcess, timeout_s: float = START_TIMEOUT_S) -> None:
-        import rclpy
-
         before = self.watcher.count_publishers(node.ready_topic)
         # its own process group: a Ctrl-C reaches this supervisor only, which stops the nodes in order;
         # and the node gets SIGTERM if this process dies (no orphans on the DDS domain)
@@ -164,22 +163,8 @@ class Supervisor:
         for node in self.nodes:
             self._spawn(node)
 
-    def recorder_ready(self) -> bool:
-        """The recorder subscribes to every topic that has a publisher."""
-        for topic, _ in self.watcher.get_topic_names_and_types():
-            if topic == "/" + TOPIC_PLAN or not self.watcher.get_publishers_info_by_topic(topic):
-                continue
-            if not any(info.node_name == "recorder" for info in self.watcher.get_subscriptions_info_by_topic(topic)):
-                return False
-        return True
-
     def check(self) -> None:
         """Report and restart a node that died (bounded)."""
-        from lpg_msgs.msg import SolverStatus
-
-        from .bag.writer import fresh_bag_path
-        from .nodes.common import now_s, status_msg
-
         for node in self.nodes:
             code = node.process.poll() if node.process is not None else None
             if code is None:
@@ -222,6 +207,17 @@ class Supervisor:
                     process.wait()
 
 
+def recorder_ready(graph: Node) -> bool:
+    """The recorder subscribes to every topic that has a publisher (but
+    contact_plan, which it never records), as ``graph``'s view of the DDS graph shows."""
+    for topic, _ in graph.get_topic_names_and_types():
+        if topic == "/" + TOPIC_PLAN or not graph.get_publishers_info_by_topic(topic):
+            continue
+        if not any(info.node_name == "recorder" for info in graph.get_subscriptions_info_by_topic(topic)):
+            return False
+    return True
+
+
 def _stop_requested() -> threading.Event:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -231,8 +227,6 @@ def _stop_requested() -> threading.Event:
 
 def serve_processes(options: ServeOptions) -> list[Path]:
     """One supervised process per node; returns the bags."""
-    import rclpy
-
     default_ros_environment()
     stop = _stop_requested()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -240,7 +234,7 @@ def serve_processes(options: ServeOptions) -> list[Path]:
     supervisor = Supervisor(options, watcher)
     try:
         supervisor.start()
-        while not supervisor.recorder_ready() and not stop.is_set():
+        while not recorder_ready(watcher) and not stop.is_set():
             rclpy.spin_once(watcher, timeout_sec=0.05)
         _ready(options, supervisor.bags[0])
         while not stop.is_set():
@@ -256,11 +250,7 @@ def serve_processes(options: ServeOptions) -> list[Path]:
 
 def serve_single_process(options: ServeOptions) -> list[Path]:
     """Every node in this process on the wall clock; returns the bag."""
-    import rclpy
-    from rclpy.executors import MultiThreadedExecutor
-    from rclpy.parameter import Parameter
-
-    from .bag.writer import fresh_bag_path
+    # heavy (CasADi, Pinocchio, the OCP build), and only this mode needs them here
     from .nodes.contact_sequence_node import ContactSequenceNode
     from .nodes.ik_node import IkNode
     from .nodes.lpg_node import LpgNode
@@ -289,16 +279,16 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
-        while not stop.is_set() and not all(_recorded(recorder, node) for node in nodes):
-            recorder.discover()
-            time.sleep(0.05)
-        sequence_node = ContactSequenceNode(**params(robot=options.robot, scenario=options.scenario,
-                                                     start_delay=1.0, horizon=float(options.horizon)))
-        executor.add_node(sequence_node)
-        nodes.append(sequence_node)
-        while not stop.is_set() and not _recorded(recorder, sequence_node):
-            recorder.discover()
-            time.sleep(0.05)
+        def wait_recorded() -> None:
+            while not stop.is_set() and not recorder_ready(recorder):
+                recorder.discover()
+                time.sleep(0.05)
+        wait_recorded()
+        # contact_sequence last, once the recorder records everyone else: a plan given at start is recorded
+        nodes.append(ContactSequenceNode(**params(robot=options.robot, scenario=options.scenario, start_delay=1.0,
+                                                  horizon=float(options.horizon))))
+        executor.add_node(nodes[-1])
+        wait_recorded()
         _ready(options, bag)
         stop.wait()
     finally:
@@ -308,12 +298,6 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
             node.destroy_node()
         rclpy.try_shutdown()
     return [bag]
-
-
-def _recorded(recorder, node) -> bool:
-    """The recorder records every topic ``node`` publishes on (but contact_plan)."""
-    topics = {name for name, _ in node.get_publisher_names_and_types_by_node(node.get_name(), node.get_namespace())}
-    return all(topic in recorder.counts for topic in topics if topic not in ("/parameter_events", "/rosout"))
 
 
 def _ready(options: ServeOptions, bag: Path) -> None:

@@ -85,8 +85,7 @@ class ContactSequenceNode(CountingNode):
         settings = OcpSettings.from_yaml()
         self.intervals = horizon_intervals(settings, self.horizon)
         self.limits = AdmissionLimits()
-        alpha = settings.cwc_alpha if isinstance(settings.cwc_alpha, float) else 0.3
-        self.cone_check = ConeCheck(self.robot, alpha) if settings.control == "wrench" else None
+        self.cone_check = ConeCheck(self.robot, settings.cwc_alpha) if settings.control == "wrench" else None
         self.sequence_publisher = self.create_publisher(ContactSequenceMsg, TOPIC_SEQUENCE, QOS_LATCHED)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.received_publisher = self.create_publisher(ContactPlan, TOPIC_PLAN_RECEIVED, QOS_PLAN)
