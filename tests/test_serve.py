@@ -250,7 +250,8 @@ def test_serve_answers_every_plan_survives_faults_and_records_everything(tmp_pat
     # the IK followed every reference, across the plan switches of the burst and the restart
     missing = [s for s in reference_coms if s not in ik_coms]
     assert len(reference_coms) > 100 and not missing, f"{len(missing)} of {len(reference_coms)} without IK"
-    # and within 1 s of the restart it is back within 1 cm of the reference
-    after = [np.linalg.norm(ik_coms[s] - com) for s, com in reference_coms.items()
-             if restart_ns < s <= restart_ns + 10**9]
+    # and within 1 s of the restarted lpg's first reference it is back within 1 cm of the reference (from that
+    # reference, not from the restart line: the node may wait for the robot's state, and a loaded machine is slow)
+    back = min(s for s in reference_coms if s > restart_ns)
+    after = [np.linalg.norm(ik_coms[s] - com) for s, com in reference_coms.items() if back <= s <= back + 10**9]
     assert after and min(after) < 0.01, after
