@@ -9,8 +9,9 @@ MuJoCo sim in closed loop, which then needs ``--scenario`` to place the
 robot) on the wall clock, prints one line starting with ``serve: ready for
 plans`` once every node is up and the recorder is subscribed to every topic,
 then waits for plans on ``contact_plan`` until SIGINT or SIGTERM; it then
-stops every node (the recorder last, which closes the bag) within
-``STOP_TIMEOUT_S`` and prints ``serve: bag <path>``.
+stops every node within ``STOP_TIMEOUT_S``, upstream first (contact_sequence,
+then the lpg, then the ik once it has answered the lpg's last reference,
+the recorder last, which closes the bag), and prints ``serve: bag <path>``.
 
 By default each node runs in its own process, supervised: a node that dies
 is reported (a line ``serve: node <name> died (exit <code>)`` and a
@@ -31,22 +32,26 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-from lpg_msgs.msg import SolverStatus
+from lpg_msgs.msg import CentroidalState, SolverStatus
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from .bag.writer import fresh_bag_path
-from .nodes.common import QOS_STREAM, TOPIC_PLAN, TOPIC_STATUS, default_ros_environment, now_s, status_msg
+from .nodes.common import (QOS_STREAM, TOPIC_IK_STATE, TOPIC_PLAN, TOPIC_REFERENCE, TOPIC_STATUS,
+                           default_ros_environment, now_s, status_msg)
 
 STOP_TIMEOUT_S = 10.0
 """Longest time from SIGINT / SIGTERM to every node stopped and the bag closed [s]."""
 START_TIMEOUT_S = 180.0
 """Longest start of one node (the lpg compiles its OCP on a machine's first run) [s]."""
+DRAIN_TIMEOUT_S = 2.0
+"""Longest wait, once the lpg has stopped, for the ik to answer its last reference [s]."""
 READY_LINE = "serve: ready for plans"
 SOURCE = "serve"
 
@@ -190,12 +195,19 @@ class Supervisor:
             except RuntimeError as error:
                 _say(str(error))
 
-    def stop(self) -> None:
-        """SIGINT every node, the recorder last; SIGKILL what still runs at the deadline."""
+    def stop(self, drain: IkDrain) -> None:
+        """SIGINT the nodes upstream first, the recorder last; SIGKILL what
+        still runs at its stage's deadline."""
         deadline = time.monotonic() + STOP_TIMEOUT_S
-        recorder = [n for n in self.nodes if n.name == "recorder"]
-        for group, share in ([n for n in self.nodes if n.name != "recorder"], 0.5), (recorder, 1.0):
-            running = [n.process for n in group if n.process is not None and n.process.poll() is None]
+        stages = (({"contact_sequence"}, 0.2), ({"lpg"}, 0.3), (None, 0.0), ({"ik", "viz", "sim"}, 0.5),
+                  ({"recorder"}, 1.0))
+        for names, share in stages:
+            if names is None:  # the ik answers the reference the lpg published last
+                drain.wait(lambda: rclpy.spin_once(self.watcher, timeout_sec=0.02),
+                           min(DRAIN_TIMEOUT_S, 0.3 * (deadline - time.monotonic())))
+                continue
+            running = [n.process for n in self.nodes
+                       if n.name in names and n.process is not None and n.process.poll() is None]
             for process in running:
                 process.send_signal(signal.SIGINT)
             until = time.monotonic() + share * (deadline - time.monotonic())
@@ -205,6 +217,42 @@ class Supervisor:
                 except subprocess.TimeoutExpired:
                     process.kill()
                     process.wait()
+
+
+class IkDrain:
+    """The stamps of the lpg's last reference and the ik's last answer,
+    so that a stop lets the ik answer every reference that was published.
+
+    Args:
+        node: The rclpy node that subscribes (and is spun by its owner).
+    """
+
+    def __init__(self, node: Node) -> None:
+        self.last_reference_ns = -1
+        self.last_answer_ns = -1
+        node.create_subscription(CentroidalState, TOPIC_REFERENCE, self._on_reference, QOS_STREAM)
+        node.create_subscription(CentroidalState, TOPIC_IK_STATE, self._on_answer, QOS_STREAM)
+
+    def _on_reference(self, msg: CentroidalState) -> None:
+        self.last_reference_ns = max(self.last_reference_ns, _stamp_ns(msg))
+
+    def _on_answer(self, msg: CentroidalState) -> None:
+        self.last_answer_ns = max(self.last_answer_ns, _stamp_ns(msg))
+
+    def drained(self) -> bool:
+        """The ik has answered the last reference (or none was published)."""
+        return self.last_answer_ns >= self.last_reference_ns
+
+    def wait(self, spin: Callable[[], None], timeout_s: float) -> bool:
+        """Spin until drained or ``timeout_s`` [s]; returns whether drained."""
+        deadline = time.monotonic() + timeout_s
+        while not self.drained() and time.monotonic() < deadline:
+            spin()
+        return self.drained()
+
+
+def _stamp_ns(msg: CentroidalState) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
 
 
 def recorder_ready(graph: Node) -> bool:
@@ -231,6 +279,7 @@ def serve_processes(options: ServeOptions) -> list[Path]:
     stop = _stop_requested()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     watcher = rclpy.create_node("serve")
+    drain = IkDrain(watcher)
     supervisor = Supervisor(options, watcher)
     try:
         supervisor.start()
@@ -242,7 +291,7 @@ def serve_processes(options: ServeOptions) -> list[Path]:
             if not stop.is_set():
                 supervisor.check()
     finally:
-        supervisor.stop()
+        supervisor.stop(drain)
         watcher.destroy_node()
         rclpy.try_shutdown()
     return supervisor.bags
@@ -273,8 +322,10 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
     nodes = [recorder, LpgNode(**params(**lpg_values)),
              IkNode(**params(robot=options.robot, rate=float(options.rate))),
              VizNode(**params(robot=options.robot, scenario=options.scenario))]
+    watcher = rclpy.create_node("serve")
+    drain = IkDrain(watcher)
     executor = MultiThreadedExecutor(num_threads=4)
-    for node in nodes:
+    for node in [watcher] + nodes:
         executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
@@ -292,9 +343,14 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
         _ready(options, bag)
         stop.wait()
     finally:
+        # upstream first: no new plan, no new reference; then the ik answers the last one
+        for node in nodes:
+            if isinstance(node, (ContactSequenceNode, LpgNode)):
+                executor.remove_node(node)
+        drain.wait(lambda: time.sleep(0.02), DRAIN_TIMEOUT_S)
         executor.shutdown(timeout_sec=STOP_TIMEOUT_S / 2)
         recorder.close()
-        for node in nodes:
+        for node in nodes + [watcher]:
             node.destroy_node()
         rclpy.try_shutdown()
     return [bag]
