@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 MSGS_STAMP := ros2_ws/install/.built-stamp
-# DDS stays on the loopback (notes/ros2-from-pypi.md); every rclpy process inherits this.
+# DDS stays on the loopback (docs/ros2_from_pypi.md); every rclpy process inherits this.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONUNBUFFERED := 1
 # One BLAS thread per process: the solvers are single-threaded and the machine has 2 cores.

@@ -8,7 +8,7 @@ find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 
 # The PyPI wheels export the include dir of the machine that built them;
-# point it at this interpreter's (notes/ros2-from-pypi.md).
+# point it at this interpreter's (docs/ros2_from_pypi.md).
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 foreach(dep geometry_msgs std_msgs builtin_interfaces)
   if(TARGET ${dep}::${dep}__rosidl_generator_py)

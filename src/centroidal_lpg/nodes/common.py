@@ -42,7 +42,7 @@ QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=
 
 def default_ros_environment() -> None:
     """Keep DDS on the loopback unless the user said otherwise (must run
-    before ``rclpy.init``; see notes/ros2-from-pypi.md)."""
+    before ``rclpy.init``; see docs/ros2_from_pypi.md)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
