@@ -6,9 +6,18 @@
   friction limits, joint trajectories) into ``<bag>/plots/`` or ``--out``;
 * ``replay``: republishes the bag with its recorded timing and QoS
   (``--rate`` speed factor, ``--topics`` subset);
-* ``check``: the centroidal dynamics residual m (c'' - g) - sum f of the
-  recorded references, and how many messages a streaming read of the MCAP
-  files finds (also works on a bag whose recorder was killed);
+* ``check``: THE verifier of a run (:mod:`.check`, bounds in
+  ``config/check.yaml``): one row per check (finite values, monotonic stamps,
+  linear and angular Newton-Euler of ``centroidal_reference`` and of every
+  horizon knot <= 1e-6 m g [N] / m g 1 m [N m], integration between horizon
+  knots, friction ratio <= 1 - margin, CoP in the sole, contacts equal to
+  ``contact_sequence``, no force on a swinging effector, IK CoM <= 1 cm and
+  angular momentum <= max(10 % max |L_ref|, 1 kg m^2/s), whole-body base
+  rows <= 1 % m g, URDF joint limits), recomputed with numpy and Pinocchio,
+  not with the code under test. Prints the worst violation with its time and
+  topic; exits 1 if a bound is broken (or a ``--require``d check is n/a), 2
+  if the bag is unreadable (a killed recorder's bag: ``repair`` it first;
+  ``check`` still counts what a streaming read of its MCAP files finds);
 * ``repair``: copies what a killed recorder left into a closed bag
   ``<bag>_repaired`` (metadata.yaml, summary, index).
 """
@@ -18,8 +27,6 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +41,10 @@ def main(argv: list[str] | None = None) -> int:
             sub.add_argument("--rate", type=float, default=1.0, help="speed factor; 0 = as fast as possible")
             sub.add_argument("--topics", nargs="*", default=None)
         if name == "check":
-            sub.add_argument("--robot", default="talos")
+            sub.add_argument("--robot", default=None, help="default: the contact_sequence's robot, else talos")
+            sub.add_argument("--bounds", type=Path, default=None, help="default: config/check.yaml")
+            sub.add_argument("--require", nargs="*", default=[], metavar="CHECK",
+                             help="checks for which n/a (topics absent) is a failure")
     args = parser.parse_args(argv)
     if args.command == "repair":
         from .repair import repair_bag
@@ -43,22 +53,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"copied {count} messages into {out}")
         return 0
     if args.command == "check":
-        from .analysis import dynamics_residuals
-        from .reader import read_messages, stream_mcap
+        from .check import CHECKS, BagData, BagUnreadable, Bounds, exit_code, format_report, run_checks
+        from .reader import stream_mcap
 
-        streamed = sum(1 for path in sorted(args.bag.glob("*.mcap")) for _ in stream_mcap(path))
-        print(f"streaming read: {streamed} messages in {len(list(args.bag.glob('*.mcap')))} MCAP file(s)")
-        if not (args.bag / "metadata.yaml").is_file():
-            print("no metadata.yaml: the recorder did not close this bag (killed?)")
-            return 1
-        from ..robot import load_robot
-
-        references = [m for _, m in read_messages(args.bag, ["/centroidal_reference"]).get(
-            "/centroidal_reference", [])]
-        residual = dynamics_residuals(references, load_robot(args.robot).mass)
-        worst = float(np.abs(residual).max()) if len(residual) else 0.0
-        print(f"centroidal dynamics over {len(references)} references: max |m(c''-g) - sum f| = {worst:.3e} N")
-        return 0
+        unknown = [name for name in args.require if name not in CHECKS]
+        if unknown:
+            parser.error(f"--require: unknown check(s) {', '.join(unknown)} (known: {', '.join(CHECKS)})")
+        mcaps = sorted(args.bag.glob("*.mcap"))
+        streamed = sum(1 for path in mcaps for _ in stream_mcap(path))
+        print(f"streaming read: {streamed} messages in {len(mcaps)} MCAP file(s)")
+        try:
+            bag = BagData.read(args.bag, args.robot)
+        except BagUnreadable as error:
+            print(f"unreadable: {error}")
+            return 2
+        results = run_checks(bag, Bounds.from_yaml(args.bounds) if args.bounds else Bounds.from_yaml())
+        print(f"bag {args.bag}, robot {bag.robot}, m g = {bag.weight:.2f} N")
+        print(format_report(results))
+        return exit_code(results, args.require)
     if args.command == "info":
         from .analysis import summarize_bag
 
