@@ -111,25 +111,28 @@ def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
     admitted once every node can take it)."""
     python = [sys.executable, "-m"]
     control = ["--control", options.control] if options.control else []
+    # with the sim, the physics owns time: every node but the recorder follows its /clock
+    follow = ["--ros-args", "-p", "use_sim_time:=true"] if options.sim else []
     lpg = (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
                      "--horizon", str(options.horizon)] + control
-           + (["--closed-loop"] if options.sim else []) + (["--compiled"] if options.compiled else []))
+           + (["--closed-loop"] if options.sim else []) + (["--compiled"] if options.compiled else []) + follow)
     nodes = [
         NodeProcess("recorder", python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag),
                                           "--live-port", str(options.live_port)], "/rosout"),
         NodeProcess("lpg", lpg, "/centroidal_reference"),
         NodeProcess("ik", python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
-                                    "--rate", str(options.rate)], "/joint_states"),
+                                    "--rate", str(options.rate)] + follow, "/joint_states"),
         NodeProcess("viz", python + ["centroidal_lpg.nodes.viz_node", "--robot", options.robot,
-                                     "--scenario", options.scenario], "/robot_description"),
+                                     "--scenario", options.scenario] + follow, "/robot_description"),
     ]
     if options.sim:
+        # its time stays at 0 until the scenario's sequence: the plan is timed on the physics' clock
         nodes.append(NodeProcess("sim", python + ["wb_ik.sim.node", "--robot", options.robot, "--scenario",
-                                                  options.scenario, "--ros-args", "-r",
+                                                  options.scenario, "--wait-for-sequence", "--ros-args", "-r",
                                                   "joint_states:=sim/joint_states"], "/centroidal_state_measured"))
     nodes.append(NodeProcess("contact_sequence", python + [
         "centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot, "--scenario", options.scenario,
-        "--start-delay", "1.0", "--horizon", str(options.horizon)], "/contact_sequence"))
+        "--start-delay", "1.0", "--horizon", str(options.horizon)] + follow, "/contact_sequence"))
     return nodes
 
 
@@ -278,7 +281,8 @@ def serve_processes(options: ServeOptions) -> list[Path]:
     default_ros_environment()
     stop = _stop_requested()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    watcher = rclpy.create_node("serve")
+    # its node_died statuses are stamped on the suite's clock (the sim's with --sim)
+    watcher = rclpy.create_node("serve", parameter_overrides=[Parameter("use_sim_time", value=options.sim)])
     drain = IkDrain(watcher)
     supervisor = Supervisor(options, watcher)
     try:

@@ -67,6 +67,11 @@ class SimNode(CountingNode):
         plan_source (str): ``topic`` (track ``centroidal_trajectory``) or
             ``quasi_static`` (track the stand-in plan built here) [topic].
         use_timer (bool): Advance with a wall-clock timer [true].
+        wait_for_sequence (bool): Keep the simulation time at 0 (publishing
+            only ``/clock``) until the first contact sequence arrives, then
+            stand on its first placements and run [false]. For a suite that
+            follows this node's ``/clock``: the plan is timed on the
+            physics' clock and nothing moves before it.
         world_frame (str): Frame of the outputs [world].
         keep_log (bool): Record every physics step in :attr:`log` (a
             :class:`RunLog`, for :func:`closed_loop.metrics`) [false: a
@@ -82,6 +87,7 @@ class SimNode(CountingNode):
         self.push_duration = float(self.declare_parameter("push_duration", 0.1).value)
         self.plan_source = str(self.declare_parameter("plan_source", "topic").value)
         use_timer = bool(self.declare_parameter("use_timer", True).value)
+        self.wait_for_sequence = bool(self.declare_parameter("wait_for_sequence", False).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         keep_log = bool(self.declare_parameter("keep_log", False).value)
         if self.plan_source not in PLAN_SOURCES:
@@ -174,7 +180,11 @@ class SimNode(CountingNode):
                                   standing_forces(self.robot, self.q_posture, contacts), hold)
 
     def advance(self, duration_s: float) -> MeasuredState:
-        """Simulate ``duration_s`` [s] (whole physics steps), then publish."""
+        """Simulate ``duration_s`` [s] (whole physics steps), then publish
+        (with ``wait_for_sequence`` and no sequence yet: only ``/clock``)."""
+        if self.wait_for_sequence and self.sequence is None:
+            self.publish_clock()  # the followers' clock exists, at 0, while nothing moves
+            return self.simulator.measure()
         steps = max(1, int(round(duration_s / self.simulator.timestep)))
         for _ in range(steps):
             measured = self.simulator.measure()
@@ -272,10 +282,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--physics-rate", type=float, default=500.0)
     parser.add_argument("--publish-rate", type=float, default=100.0)
     parser.add_argument("--push-duration", type=float, default=0.1)
+    parser.add_argument("--wait-for-sequence", action="store_true",
+                        help="time stays at 0 until the first contact sequence (for nodes on this /clock)")
     args, ros_args = parser.parse_known_args(argv)
     return spin_node(SimNode, ros_args, {"robot": args.robot, "scenario": args.scenario, "plan_source": args.plan_source,
                                          "physics_rate": args.physics_rate, "publish_rate": args.publish_rate,
-                                         "push_duration": args.push_duration})
+                                         "push_duration": args.push_duration,
+                                         "wait_for_sequence": args.wait_for_sequence})
 
 
 if __name__ == "__main__":
