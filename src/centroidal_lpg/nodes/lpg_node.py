@@ -14,11 +14,14 @@ A restarted node (or one started late) gets the running plan from
 ``contact_sequence`` (transient local) and picks it up at its current plan
 time, from the robot's current state: the newest measured state in closed
 loop, the IK's whole-body state (``ik/latest_state``, latched) in open loop. It
-waits, with a WARN status once a second, until one arrives (open loop: at
-most ``STATE_WAIT_S``; no IK state then means no IK has moved the robot,
-which stands at rest where the plan starts); it never jumps ahead in the
-plan. A plan that ended
-before the node started is not replayed.
+waits, with a WARN status once a second, until one arrives. In open loop
+it starts from rest where the plan starts only when no IK has moved the
+robot: the subscription matched the IK's latched publisher ``MATCH_GRACE_S``
+ago and got nothing (an IK that has a state sends it on matching), or no IK
+is on the graph for ``STATE_WAIT_S``; an IK that is on the graph but not yet
+matched (slow discovery on a loaded machine) is waited for. It never jumps
+ahead in the plan. A plan that ended before the node started is not
+replayed.
 
 A plan whose OCP preparation fails gets an ERROR status
 (``ocp_prepare_failed``) and is dropped; the running plan stays active. On
@@ -183,13 +186,15 @@ class LpgNode(CountingNode):
         if self.closed_loop:
             self.create_subscription(CentroidalStateMsg, TOPIC_MEASURED, self._on_measured, QOS_STREAM)
         else:  # open loop the robot is where the IK's motion is: a restarted node resumes there
-            self.create_subscription(CentroidalStateMsg, TOPIC_IK_LATEST, self._on_robot_state, QOS_LATCHED)
+            self._latest_subscription = self.create_subscription(CentroidalStateMsg, TOPIC_IK_LATEST,
+                                                                 self._on_robot_state, QOS_LATCHED)
         self._lock = threading.Lock()
         self._pending: tuple[ContactSequence, float] | None = None
         self._measured: CentroidalStateMsg | None = None
         self._robot_state: CentroidalStateMsg | None = None
         self._waiting_reported_s = -float("inf")
         self._waiting_since_s: float | None = None
+        self._matched_since_s: float | None = None
         self._ticks = RateMonitor(self.rate)
         self.superseded = 0
         self.reports: list[TickReport] = []
@@ -292,6 +297,20 @@ class LpgNode(CountingNode):
         """True when the active plan is done and no other plan waits."""
         return self.active is not None and self.active.done and self._pending is None
 
+    def _unmoved_robot(self, time_s: float) -> str | None:
+        """Open loop, while waiting for the IK's state: why the robot has
+        certainly not moved (no IK moved it), or None while that is unknown."""
+        if self._latest_subscription.get_publisher_count() > 0:
+            if self._matched_since_s is None:
+                self._matched_since_s = time_s
+            if time_s - self._matched_since_s >= MATCH_GRACE_S:
+                return f"the IK sent no state on {TOPIC_IK_LATEST} when matched, it has not moved the robot"
+            return None
+        self._matched_since_s = None
+        if self.count_publishers(TOPIC_IK_LATEST) == 0 and time_s - self._waiting_since_s >= STATE_WAIT_S:
+            return f"no IK on the graph ({TOPIC_IK_LATEST}) for {STATE_WAIT_S:g} s, none has moved the robot"
+        return None
+
     def _activate(self, time_s: float) -> str:
         """Switch to the newest pending plan if its start has come.
 
@@ -320,12 +339,13 @@ class LpgNode(CountingNode):
         if joined_late and measured is None:
             if self._waiting_since_s is None:
                 self._waiting_since_s = time_s
-            if self.closed_loop or time_s - self._waiting_since_s < STATE_WAIT_S:
+            unmoved = None if self.closed_loop else self._unmoved_robot(time_s)
+            if unmoved is None:
                 # planning mid-walk from the plan's initial rest state would yank the robot back
                 return (f"plan {sequence.plan_id} running for {plan_time:.3f} s: waiting for the robot's state "
                         f"on {topic}")
-            how = f"from rest: no IK ever published on {topic}, the robot has not moved"
-        self._waiting_since_s = None
+            how = f"from rest: {unmoved}"
+        self._waiting_since_s = self._matched_since_s = None
         if measured is not None and (self.closed_loop or joined_late):
             state, how = state_from_msg(measured, start_s), f"from the robot's state ({topic})"
         elif self.active is not None and self.active.last is not None:
