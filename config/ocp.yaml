@@ -25,6 +25,7 @@ min_intervals_per_phase: 2
 quadrature_nodes: 3
 duration_bounds: null            # [low, high] x nominal: phase durations optimised (offline only)
 keep_total_duration: false
+landing_ramp_s: 0.1              # a landing contact's force ramps in from 0 over this time [s]
 # solver
 solver: fatrop                   # `ipopt`
 max_iterations: 200

@@ -105,7 +105,7 @@ def test_trajectory_message_round_trip_keeps_forces_and_contact_points():
         ContactPhase(0.5, (ContactPatch("left_sole", np.array([0, 0.1, 0.0])),))), 7)
     times = np.linspace(0.0, 1.0, 11)
     n = len(times)
-    in_double = times <= 0.5 + 1e-12
+    in_double = times < 0.5 - 1e-12  # the right sole lifts off at 0.5 s
     forces = {"left_sole": rng.normal(size=(n, 4, 3)),
               "right_sole": rng.normal(size=(n, 4, 3)) * in_double[:, None, None]}
     trajectory = CentroidalTrajectory(times, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
@@ -113,8 +113,8 @@ def test_trajectory_message_round_trip_keeps_forces_and_contact_points():
                                       forces, 90.0, 7)
     msg = cv.trajectory_to_msg(trajectory, sequence, robot, 100.0, "world")
     assert len(msg.knots) == n and all(k.plan_id == 7 for k in msg.knots)
-    # knot on the boundary belongs to the phase that ends there; after it only the left sole
-    assert [len(k.contacts) for k in msg.knots] == [2] * 6 + [1] * 5
+    # a knot on the boundary belongs to the phase that starts there: from it on only the left sole
+    assert [len(k.contacts) for k in msg.knots] == [2] * 5 + [1] * 6
     back = cv.trajectory_from_msg(msg, 100.0, 90.0)
     assert np.allclose(back.times, times, atol=1e-8)
     for name in ("com", "com_velocity", "com_acceleration", "angular_momentum", "angular_momentum_rate"):

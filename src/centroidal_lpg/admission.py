@@ -135,7 +135,7 @@ def max_window_pieces(sequence: ContactSequence, horizon_s: float) -> int:
     """Most pieces (phase parts) any window of ``horizon_s`` [s] cuts the
     sequence into, as :func:`~centroidal_lpg.ocp.grid.build_grid` counts them."""
     # every phase end cuts the grid, the plan's own end too (the at-rest tail follows)
-    ends = np.cumsum([p.duration for p in sequence.phases])
+    ends = sequence.end_times  # the boundaries build_grid cuts at
     # the worst window starts just before a switch
     inside = np.searchsorted(ends, ends + horizon_s - MIN_PIECE, side="left") - np.arange(len(ends))
     return int(inside.max()) + 1

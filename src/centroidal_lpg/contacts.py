@@ -3,12 +3,27 @@
 A contact sequence is a list of phases; each phase has a duration [s] and the
 set of effectors in contact with their placements in the world frame. Phases
 start at ``t = 0`` and follow each other without gaps.
+
+Which contacts are active at a time: one rule, :meth:`ContactSequence.phase_index_at`,
+for every part of the pipeline (OCP grid, messages, IK, recorder, viewers).
+The phase start times are computed once per sequence (correctly rounded
+partial sums, :attr:`ContactSequence.start_times`) and a time within
+:data:`PHASE_TIME_TOLERANCE` of a start belongs to the phase that starts
+there: a landing contact is active from its touch-down time on, a lifting
+contact is no longer active at its lift-off time. The tolerance absorbs what
+a float cumulative sum or a nanosecond stamp does to a boundary (durations
+[0.1] * 82 sum to 8.200000000000001, the tick at 8.2 is the touch-down).
+Shooting nodes do not use times at all: the OCP assigns each node its phase
+index (:class:`~centroidal_lpg.ocp.grid.ShootingGrid`) and the trajectories
+and messages carry that index.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -17,6 +32,26 @@ from .exceptions import PlanError
 
 QUATERNION_TOLERANCE = 1e-3
 """Largest accepted | ||q|| - 1 | of a placement quaternion."""
+
+PHASE_TIME_TOLERANCE = 1e-6
+"""A time this close [s] to a phase start belongs to the phase that starts
+there. Far above float rounding of sums of durations (1e-15 s) and of
+nanosecond message stamps (5e-10 s), far below any phase (validated plans
+have phases of milliseconds at least, the OCP merges pieces under 1 ms)."""
+
+
+def boundary_index(starts: Sequence[float], time: float) -> int:
+    """Index of the last of the sorted ``starts`` [s] at or before ``time``
+    [s], a start within :data:`PHASE_TIME_TOLERANCE` after it counting as
+    reached; -1 before the first. The one boundary comparison of the
+    pipeline (phases here, contact intervals in ``wb_ik.swing``)."""
+    return bisect.bisect_right(starts, time + PHASE_TIME_TOLERANCE) - 1
+
+
+def before_boundary(time: float, boundary: float) -> bool:
+    """``time`` [s] is before ``boundary`` [s] by the rule of :func:`boundary_index`
+    (a time within the tolerance of the boundary is at it, not before)."""
+    return time + PHASE_TIME_TOLERANCE < boundary
 
 
 def rotation_from_quaternion(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
@@ -143,15 +178,28 @@ class ContactSequence:
     phases: tuple[ContactPhase, ...]
     plan_id: int = 0
 
-    @property
-    def start_times(self) -> np.ndarray:
-        """Start time of each phase [s], shape (S,)."""
-        return np.concatenate([[0.0], np.cumsum([p.duration for p in self.phases])[:-1]])
+    @cached_property
+    def _starts(self) -> tuple[float, ...]:
+        # correctly rounded partial sums: every consumer sees the same boundaries,
+        # whatever order it would have summed in
+        durations = [p.duration for p in self.phases]
+        return tuple(math.fsum(durations[:i]) for i in range(len(durations)))
 
     @property
+    def start_times(self) -> np.ndarray:
+        """Start time of each phase [s], shape (S,), computed once."""
+        return np.array(self._starts)
+
+    @property
+    def end_times(self) -> np.ndarray:
+        """End time of each phase [s], shape (S,): the next phase's start, the
+        sequence's duration for the last (the same floats, not recomputed)."""
+        return np.append(self._starts[1:], self.duration)
+
+    @cached_property
     def duration(self) -> float:
-        """Total duration [s]."""
-        return float(sum(p.duration for p in self.phases))
+        """Total duration [s] (a correctly rounded sum)."""
+        return math.fsum(p.duration for p in self.phases)
 
     @property
     def effectors(self) -> tuple[str, ...]:
@@ -164,14 +212,51 @@ class ContactSequence:
         return tuple(names)
 
     def phase_index_at(self, time: float) -> int:
-        """Index of the phase active at ``time`` [s] (clamped to the sequence)."""
-        ends = np.cumsum([p.duration for p in self.phases])
-        index = int(np.searchsorted(ends, time, side="right"))
-        return min(max(index, 0), len(self.phases) - 1)
+        """Index of the phase active at ``time`` [s], clamped to the sequence.
+
+        A time at a phase start (within :data:`PHASE_TIME_TOLERANCE`) belongs
+        to the phase that starts there.
+        """
+        return min(max(boundary_index(self._starts, time), 0), len(self.phases) - 1)
 
     def phase_at(self, time: float) -> ContactPhase:
-        """Phase active at ``time`` [s] (the last one after the end)."""
+        """Phase active at ``time`` [s] (the last one after the end), by
+        :meth:`phase_index_at`."""
         return self.phases[self.phase_index_at(time)]
+
+    @cached_property
+    def touchdown_times(self) -> tuple[dict[str, float], ...]:
+        """Per phase, per effector in contact, the start [s] of the contact it
+        holds: the start of the earliest phase of the run of consecutive
+        phases with this effector on the same placement. Effectors of phase 0
+        count as in contact from t = 0 (the robot starts standing on them)."""
+        result: list[dict[str, float]] = []
+        for index, phase in enumerate(self.phases):
+            previous = result[-1] if result else {}
+            since = {}
+            for patch in phase.contacts:
+                before = self.phases[index - 1].contact(patch.effector) if index > 0 else None
+                held = before is not None and np.array_equal(before.position_world, patch.position_world) \
+                    and np.array_equal(before.rotation_world, patch.rotation_world)
+                since[patch.effector] = previous[patch.effector] if held else self._starts[index]
+            result.append(since)
+        return tuple(result)
+
+    def landing_fractions(self, phase_index: int, time: float, ramp_s: float) -> dict[str, float]:
+        """Effectors of phase ``phase_index`` still ramping in at ``time`` [s]
+        and their load fraction rho = (time - touch-down) / ``ramp_s`` in
+        [0, 1) (the OCP's landing ramp). Empty without a ramp (``ramp_s`` <= 0);
+        the effectors of phase 0 never ramp."""
+        if ramp_s <= 0.0:
+            return {}
+        fractions = {}
+        for name, since in self.touchdown_times[phase_index].items():
+            if phase_index == 0 or since == 0.0:
+                continue
+            elapsed = time - since
+            if elapsed < ramp_s - PHASE_TIME_TOLERANCE:
+                fractions[name] = min(max(elapsed / ramp_s, 0.0), 1.0)
+        return fractions
 
 
 @dataclass(frozen=True)

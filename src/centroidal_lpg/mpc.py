@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 import numpy as np
 
-from .contacts import ContactSequence
+from .contacts import PHASE_TIME_TOLERANCE, ContactSequence
 from .dynamics import STATE_SIZE
 from .exceptions import ConfigError, PlanError
 from .ocp import CentroidalOcp, OcpSettings, OcpSolution, build_grid, initial_state
@@ -62,7 +62,7 @@ def tail(trajectory: CentroidalTrajectory, time_s: float) -> CentroidalTrajector
     """The part of a trajectory from ``time_s`` on (its state at ``time_s``
     first), holding the last knot when ``time_s`` is past the end."""
     first = trajectory.state_at(time_s)
-    keep = trajectory.times > time_s + 1e-9
+    keep = trajectory.times > time_s + PHASE_TIME_TOLERANCE  # a knot at time_s is the first state itself
     times = np.concatenate([[first.time], trajectory.times[keep]])
     if len(times) < 2:
         times = np.array([first.time, first.time + 1e-3])
@@ -74,12 +74,15 @@ def tail(trajectory: CentroidalTrajectory, time_s: float) -> CentroidalTrajector
         return np.concatenate([np.asarray(head)[None], values[keep_index]])
 
     forces = {name: stack(first.contact_forces[name], f) for name, f in trajectory.contact_forces.items()}
+    phases = None
+    if trajectory.knot_phases is not None:
+        phases = stack(trajectory.phase_index_at(first.time), trajectory.knot_phases)
     return CentroidalTrajectory(times, stack(first.com, trajectory.com),
                                 stack(first.com_velocity, trajectory.com_velocity),
                                 stack(first.com_acceleration, trajectory.com_acceleration),
                                 stack(first.angular_momentum, trajectory.angular_momentum),
                                 stack(first.angular_momentum_rate, trajectory.angular_momentum_rate),
-                                forces, trajectory.mass, trajectory.plan_id)
+                                forces, trajectory.mass, trajectory.plan_id, phases)
 
 
 def horizon_intervals(settings: OcpSettings, horizon_s: float) -> int:

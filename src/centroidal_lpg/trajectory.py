@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .contacts import boundary_index
 from .dynamics import GRAVITY  # noqa: F401  (re-exported for the IK and the simulator)
 
 
@@ -48,6 +49,10 @@ class CentroidalTrajectory:
             zero where the effector is not in contact.
         mass: Robot mass [kg].
         plan_id: Plan this trajectory was computed for.
+        knot_phases: Phase index of the sequence at each knot, shape (N,),
+            as the OCP assigned it to its nodes (``ShootingGrid.phase_of_node``),
+            or None for a trajectory that does not come from it (its phases
+            are then the sequence's at the knot times).
     """
 
     times: np.ndarray
@@ -59,6 +64,7 @@ class CentroidalTrajectory:
     contact_forces: dict[str, np.ndarray]
     mass: float
     plan_id: int = 0
+    knot_phases: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.times)
@@ -80,6 +86,16 @@ class CentroidalTrajectory:
         arrays = [self.times, self.com, self.com_velocity, self.com_acceleration,
                   self.angular_momentum, self.angular_momentum_rate, *self.contact_forces.values()]
         return all(np.all(np.isfinite(a)) for a in arrays)
+
+    def phase_index_at(self, time: float) -> int | None:
+        """Phase index at ``time`` [s] by the knots' phases: the knot's own at
+        a knot (the boundary rule of :func:`~centroidal_lpg.contacts.boundary_index`),
+        else the one of the knot that starts the interval (an interval lies in
+        one phase); None without ``knot_phases``."""
+        if self.knot_phases is None:
+            return None
+        k = min(max(boundary_index(self.times, time), 0), len(self.times) - 1)
+        return int(self.knot_phases[k])
 
     def state_at(self, time: float) -> CentroidalState:
         """State at ``time`` [s]: cubic Hermite in (c, dc/dt), linear in the

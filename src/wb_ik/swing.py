@@ -21,13 +21,12 @@ turns in the air and arrives before the landing ends.
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from centroidal_lpg.contacts import ContactPatch, ContactSequence
+from centroidal_lpg.contacts import ContactPatch, ContactSequence, before_boundary, boundary_index
 
 STEEP_NORMAL_Z = 0.5
 """Below this z component of a contact normal (60 deg from vertical), the
@@ -235,8 +234,7 @@ class ContactSchedule:
 
     def __init__(self, sequence: ContactSequence) -> None:
         self.sequence = sequence
-        starts = sequence.start_times
-        ends = starts + np.array([p.duration for p in sequence.phases])
+        starts, ends = sequence.start_times, sequence.end_times  # the sequence's own boundaries
         self.intervals: dict[str, list[ContactInterval | SwingInterval]] = {}
         for effector in sequence.effectors:
             runs: list[tuple[int, int, ContactPatch]] = []  # first phase, last phase, patch
@@ -268,18 +266,21 @@ class ContactSchedule:
     def active(self, effector: str, time: float) -> ContactInterval | SwingInterval | None:
         """Interval of ``effector`` containing ``time`` [s], or None when free.
 
-        A contact interval of the last phase stays active after the end.
+        The boundary rule is the sequence's (``centroidal_lpg.contacts.boundary_index``):
+        a time at a touch-down (within the tolerance) is in the contact, one
+        at a lift-off is in the swing. A contact interval of the last phase
+        stays active after the end.
         """
         items = self.intervals.get(effector)
         if not items:
             return None
-        index = bisect.bisect_right(self._starts[effector], time) - 1
+        index = boundary_index(self._starts[effector], time)
         if index < 0:
             return None
         item = items[index]
         holds_to_the_end = (isinstance(item, ContactInterval) and index == len(items) - 1
-                            and item.t_end >= self.sequence.duration - 1e-9)
-        return item if time < item.t_end or holds_to_the_end else None
+                            and item.t_end == self.sequence.duration)
+        return item if before_boundary(time, item.t_end) or holds_to_the_end else None
 
     def contact_intervals(self) -> list[ContactInterval]:
         """Every contact interval, of every effector."""

@@ -113,9 +113,8 @@ def foot_transforms(sequence: ContactSequence, times: np.ndarray, effector: str)
     """transform_foot_to_world at each time: the effector's current or last placement, (N, 4, 4)."""
     transforms = np.zeros((len(times), 4, 4))
     last = None
-    starts = sequence.start_times
     for k, t in enumerate(times):
-        index = int(np.searchsorted(starts, t, side="right") - 1)
+        index = sequence.phase_index_at(float(t))
         for phase in sequence.phases[:index + 1][::-1]:
             patch = phase.contact(effector)
             if patch is not None:

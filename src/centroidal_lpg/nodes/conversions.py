@@ -251,11 +251,29 @@ def sequence_from_msg(msg: ContactSequenceMsg) -> tuple[ContactSequence, float]:
     return ContactSequence(msg.robot, phases, int(msg.plan_id)), time_from_msg(msg.header.stamp)
 
 
+def phase_contact_points(phase: ContactPhase, robot: RobotConfig) -> dict[str, np.ndarray]:
+    """World positions of the contact points of every effector of ``phase``, shape (P, 3) each."""
+    return {patch.effector: patch.points_world(robot.effectors[patch.effector].points_in_contact_frame)
+            for patch in phase.contacts}
+
+
 def contact_points_world(sequence: ContactSequence, robot: RobotConfig, time_s: float) -> dict[str, np.ndarray]:
     """World positions of the contact points of every effector in contact at
-    ``time_s`` [s] of the sequence, shape (P, 3) each."""
-    return {patch.effector: patch.points_world(robot.effectors[patch.effector].points_in_contact_frame)
-            for patch in sequence.phase_at(time_s).contacts}
+    ``time_s`` [s] of the sequence (:meth:`~centroidal_lpg.contacts.ContactSequence.phase_at`),
+    shape (P, 3) each."""
+    return phase_contact_points(sequence.phase_at(time_s), robot)
+
+
+def knot_contact_points(trajectory: CentroidalTrajectory, sequence: ContactSequence, robot: RobotConfig,
+                        time_s: float) -> dict[str, np.ndarray]:
+    """Contact points of the effectors in contact at ``time_s`` [s] of
+    ``trajectory``: those of the phase its knots carry (the OCP's own
+    assignment, never recomputed from a time), or for a trajectory without
+    knot phases the sequence's phase at ``time_s``."""
+    index = trajectory.phase_index_at(time_s)
+    if index is None:
+        return contact_points_world(sequence, robot, time_s)
+    return phase_contact_points(sequence.phases[index], robot)
 
 
 # --- centroidal states ----------------------------------------------------
@@ -316,7 +334,9 @@ def state_is_finite(msg: CentroidalStateMsg) -> bool:
 def trajectory_to_msg(trajectory: CentroidalTrajectory, sequence: ContactSequence, robot: RobotConfig,
                       start_time_s: float, frame_id: str) -> CentroidalTrajectoryMsg:
     """CentroidalTrajectory message: one knot per grid time, stamped absolute
-    (``start_time_s`` + knot time); contacts from the sequence at each knot."""
+    (``start_time_s`` + knot time); the contacts of each knot are its phase's
+    (:func:`knot_contact_points`: a knot at a touch-down has the landing
+    contact, one at a lift-off no longer has the lifting one)."""
     msg = CentroidalTrajectoryMsg(plan_id=int(trajectory.plan_id))
     msg.header.stamp = time_to_msg(start_time_s + float(trajectory.times[0]))
     msg.header.frame_id = frame_id
@@ -325,8 +345,7 @@ def trajectory_to_msg(trajectory: CentroidalTrajectory, sequence: ContactSequenc
                                 trajectory.com_acceleration[k], trajectory.angular_momentum[k],
                                 trajectory.angular_momentum_rate[k],
                                 {name: f[k] for name, f in trajectory.contact_forces.items()})
-        # A knot on a phase boundary belongs to the phase that ends there.
-        points = contact_points_world(sequence, robot, float(time_s) - 1e-9)
+        points = knot_contact_points(trajectory, sequence, robot, float(time_s))
         msg.knots.append(state_to_msg(state, start_time_s, trajectory.plan_id, frame_id, points))
     return msg
 

@@ -64,7 +64,7 @@ from ..robot import RobotModel, load_robot
 from ..trajectory import CentroidalTrajectory
 from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_IK_LATEST, TOPIC_MEASURED, TOPIC_REFERENCE,
                      TOPIC_SEQUENCE, TOPIC_STATUS, TOPIC_TRAJECTORY, now_s, status_msg)
-from .conversions import (contact_points_world, sequence_from_msg, state_from_msg, state_is_finite,
+from .conversions import (knot_contact_points, sequence_from_msg, state_from_msg, state_is_finite,
                           state_to_msg, trajectory_to_msg)
 from .parameters import declare, lpg_specs, ocp_settings_with, refusal
 
@@ -86,7 +86,8 @@ def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> Ce
         np.repeat(trajectory.angular_momentum[last:], 2, axis=0),
         np.repeat(trajectory.angular_momentum_rate[last:], 2, axis=0),
         {name: np.repeat(f[last:], 2, axis=0) for name, f in trajectory.contact_forces.items()},
-        trajectory.mass, trajectory.plan_id)
+        trajectory.mass, trajectory.plan_id,
+        None if trajectory.knot_phases is None else np.repeat(trajectory.knot_phases[last:], 2))
 
 
 @dataclasses.dataclass
@@ -451,7 +452,7 @@ class LpgNode(CountingNode):
         if published:
             config = self.robot.config
             reference = horizon.state_at(plan_time)
-            points = contact_points_world(sequence, config, plan_time)
+            points = knot_contact_points(horizon, sequence, config, plan_time)  # the OCP's phase of knot 0
             self.reference_publisher.publish(
                 state_to_msg(reference, active.start_s, sequence.plan_id, self.world_frame, points))
             self.trajectory_publisher.publish(

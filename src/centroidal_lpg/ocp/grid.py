@@ -5,6 +5,11 @@ change (they are parameters). Each tick the grid is laid over the window
 [t0, t0 + H] so that every phase switch inside the window is a node, and the
 intervals are shared among the pieces between switches in proportion to
 their lengths (largest remainder), at least one per piece.
+
+Each node gets its phase index here, once (``ShootingGrid.phase_of_node``):
+a switch node belongs to the phase that starts there, as
+:meth:`~centroidal_lpg.contacts.ContactSequence.phase_index_at` decides for
+a time; the trajectories and messages of the pipeline carry these indices.
 """
 
 from __future__ import annotations
@@ -34,6 +39,13 @@ class ShootingGrid:
     times: np.ndarray
     phase_of_interval: np.ndarray
     at_rest_from: int
+
+    @property
+    def phase_of_node(self) -> np.ndarray:
+        """Phase index of each node, shape (N+1,): the phase of the interval
+        that starts at the node (a switch node belongs to the phase it
+        starts), the last interval's for the last node."""
+        return np.append(self.phase_of_interval, self.phase_of_interval[-1])
 
     @property
     def durations(self) -> np.ndarray:
@@ -73,7 +85,7 @@ def build_grid(sequence: ContactSequence, t0: float, horizon: float, intervals: 
         ValueError: More phase switches inside the window than intervals.
     """
     t_end = t0 + horizon
-    ends = np.cumsum([p.duration for p in sequence.phases])
+    ends = sequence.end_times
     cuts = [t0] + [t for t in ends if t0 + MIN_PIECE < t < t_end - MIN_PIECE] + [t_end]
     cuts = np.array(cuts)
     lengths = np.diff(cuts)
@@ -87,8 +99,7 @@ def build_grid(sequence: ContactSequence, t0: float, horizon: float, intervals: 
     times = np.array(times)
     times[-1] = t_end
     mids = 0.5 * (times[:-1] + times[1:])
-    # ContactSequence.phase_index_at on every mid-interval time, in one search
-    phase_of_interval = np.minimum(np.searchsorted(ends, mids, side="right"), len(sequence.phases) - 1)
+    phase_of_interval = np.array([sequence.phase_index_at(t) for t in mids], dtype=int)
     duration = sequence.duration
     at_rest = np.nonzero(times >= duration - MIN_PIECE)[0]
     at_rest_from = int(at_rest[0]) if len(at_rest) else len(times)

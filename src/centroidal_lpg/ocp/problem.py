@@ -27,6 +27,32 @@ cones of the point forces, or the quadratic CWC of the phases around the
 node), zero force for contacts that are not active on both sides of a node,
 and rest (dc = 0, L = 0) from the end of the sequence on (eq. 20e).
 
+Which contacts a node has: those of its phase, ``ShootingGrid.phase_of_node``
+(a switch node belongs to the phase it starts, the rule of
+:meth:`~centroidal_lpg.contacts.ContactSequence.phase_index_at`); the
+trajectory carries that index per knot for the messages.
+
+Landing ramp (``OcpSettings.landing_ramp_s`` = T): at a node tau in [0, T)
+after an effector's touch-down (``ContactSequence.landing_fractions``), the
+landing contact carries at most the fraction rho = tau / T of the load, so its
+force grows from 0 at the touch-down instead of stepping to its share:
+    * wrench: the node wrench must lie in the quadratic CWC of the stance
+      without the ramping contacts (and of the node's phase), and its point
+      forces are the blend (1 - rho) f_stance + rho f_phase of the exact-cone
+      least-norm distributions over the stance and over the whole phase (for
+      several ramping contacts, nested blends with their own rho): an exact
+      distribution of the same wrench in the cones, whose landing contact
+      carries rho times its full share;
+    * forces: the landing contact's point forces f_j enter the node wrench
+      scaled by rho (its activity), and a row n . sum_j f_j <= n . F (F the
+      node's total force) keeps what it carries, rho n . sum_j f_j, at most
+      rho n . F; at rho = 0 (the touch-down node) it is inactive.
+Either way the normal force a landing contact carries is 0 at its touch-down
+and at most rho(tau) times the total (that of its full share, for the wrench)
+along its normal, for every window: a receding horizon's node 0 at a
+touch-down does not step. No ramp where the stance without the landing
+contact would be empty (a contact swap with no other support).
+
 Optional phase durations (``OcpSettings.duration_bounds``, eq. 20 Delta t_s):
 a time scale s joins the shooting state, h_k = s_k h_nominal_k on the
 intervals of a phase; s is carried unchanged from node to node inside a phase
@@ -43,12 +69,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
 import casadi as ca
 import numpy as np
 
-from ..contacts import ContactPhase, ContactSequence
+from ..contacts import ContactPatch, ContactPhase, ContactSequence
 from ..dynamics import G0, STATE_SIZE
 from ..exceptions import PlanError
 from ..robot import RobotModel
@@ -203,6 +229,7 @@ class CentroidalOcp:
         self._interval_columns = _IdentityCache()
         self._node_columns = _IdentityCache()
         self._node_contacts_cache = _IdentityCache(capacity=1024)
+        self._stance_cache = _IdentityCache(capacity=1024)
         build_start = time.perf_counter()
         self._build()
         self.build_time_s = time.perf_counter() - build_start
@@ -250,7 +277,7 @@ class CentroidalOcp:
     def contact_constraint_size(self) -> int:
         """Path constraints of the contacts at one node."""
         if self.settings.control == "forces":
-            return 6 + self.point_count
+            return 6 + self.point_count + len(self.slots)
         if self.settings.wrench_cone == "linear":
             return 2 * self.settings.linear_cone_rows
         return 4 + self.null_row_count
@@ -262,7 +289,7 @@ class CentroidalOcp:
 
     def _node_equality_mask(self) -> list[bool]:
         if self.settings.control == "forces":
-            mask = [True] * 6 + [False] * self.point_count
+            mask = [True] * 6 + [False] * (self.point_count + len(self.slots))
         elif self.settings.wrench_cone == "linear":
             mask = [False] * (2 * self.settings.linear_cone_rows)
         else:
@@ -476,7 +503,15 @@ class CentroidalOcp:
                     tangential = force - normal_force * normal
                     cones.append(mu * normal_force - ca.sqrt(ca.sumsqr(tangential) + eps**2))
                     point += 1
-            return ca.vertcat(wrench - wrench_of_forces, *cones)
+            # the landing ramp's rows: the forces of a ramping contact, before its scale rho,
+            # push at most the node's total force along its normal (bounds in the parameters)
+            ramps = []
+            for index, slot in enumerate(self.slots):
+                normal = p_node[3 * self.point_count + 5 * index:3 * self.point_count + 5 * index + 3]
+                pushed = sum((forces[slot.force_offset + 3 * j:slot.force_offset + 3 * j + 3]
+                              for j in range(len(slot.points_local))), ca.SX.zeros(3))
+                ramps.append(ca.dot(normal, pushed - wrench[0:3]))
+            return ca.vertcat(wrench - wrench_of_forces, *cones, *ramps)
         if self.settings.wrench_cone == "linear":
             rows_per_slot = self.settings.linear_cone_rows
             for slot in range(2):
@@ -588,13 +623,21 @@ class CentroidalOcp:
         if self.durations:
             P_int[-2:] = self.scale_flags(sequence, grid)
         size = self.contact_constraint_size
+        node_phases = grid.phase_of_node
         for k in range(N + 1):
             neighbours = tuple(phases[i] for i in (k - 1, k) if 0 <= i < N)
+            fractions = self.node_fractions(sequence, grid, k)
+            if fractions and self.settings.control == "wrench":
+                stance = self._stance_phase(sequence, int(node_phases[k]), fractions)
+                if stance is not None:  # the stance alone must carry the wrench: see the module docstring
+                    neighbours = (stance, sequence.phases[node_phases[k]])
             column, lower, upper = self._node_column(neighbours, reference)
             P_node[:, k] = column
             rows = self.path_rows[k]
             lbg[rows[:size]] = lower
             ubg[rows[:size]] = upper
+            if fractions and self.settings.control == "forces":
+                self._ramp_forces(k, fractions, rows, P_node, lbg, ubg)
             if self.durations:
                 lbg[rows[-1]], ubg[rows[-1]] = self.settings.duration_bounds
         P_node[-1, grid.at_rest_from:] = 1.0
@@ -679,6 +722,75 @@ class CentroidalOcp:
                 P_node[base + 2, k] = 1.0
                 lbg[cone_rows], ubg[cone_rows] = -INF, INF
             point += n_points
+        ramp_rows = rows[6 + self.point_count:]  # free unless the node ramps a landing in (_ramp_forces)
+        lbg[ramp_rows], ubg[ramp_rows] = -INF, INF
+
+    def _ramp_forces(self, k: int, fractions: dict[str, float], rows: np.ndarray, P_node: np.ndarray,
+                     lbg: np.ndarray, ubg: np.ndarray) -> None:
+        """Landing ramp of the point forces at node k: a ramping contact's
+        forces act scaled by its fraction rho, its ramp row bounds them by the
+        node's total force along its normal; at rho = 0 it is inactive."""
+        point = 0
+        for index, slot in enumerate(self.slots):
+            n_points = len(slot.points_local)
+            base = 3 * self.point_count + 5 * index
+            rho = fractions.get(slot.name)
+            if rho is not None and P_node[base + 4, k] > 0.0:
+                if rho > 0.0:
+                    P_node[base + 4, k] = rho
+                    ubg[rows[6 + self.point_count + index]] = 0.0
+                else:
+                    P_node[base:base + 5, k] = [0.0, 0.0, 1.0, 0.0, 0.0]
+                    cone_rows = rows[6 + point:6 + point + n_points]
+                    lbg[cone_rows], ubg[cone_rows] = -INF, INF
+            point += n_points
+
+    def node_fractions(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> dict[str, float]:
+        """Effectors of node k's phase ramping in at its time, and their
+        fraction rho of the load [-] (``OcpSettings.landing_ramp_s``)."""
+        return sequence.landing_fractions(int(grid.phase_of_node[k]), float(grid.times[k]),
+                                          self.settings.landing_ramp_s)
+
+    def _stance_phase(self, sequence: ContactSequence, index: int, ramping: Iterable[str]) -> ContactPhase | None:
+        """Phase ``index`` without the ``ramping`` effectors, or None when no
+        contact is left: the previous phase itself when it holds exactly these
+        contacts (a plain landing: its cones exist), else a phase of its own,
+        cached so that its cones are built once."""
+        phase = sequence.phases[index]
+        previous = sequence.phases[index - 1] if index > 0 else phase
+        names = sorted(ramping)
+        key = ",".join(names).encode()
+        cached = self._stance_cache.get((phase, previous), key)
+        if cached is not _IdentityCache.MISSING:
+            return cached
+        contacts = tuple(c for c in phase.contacts if c.effector not in names)
+        if not contacts:
+            stance = None
+        elif _same_contacts(previous.contacts, contacts):
+            stance = previous
+        else:
+            stance = ContactPhase(phase.duration, contacts)
+        return self._stance_cache.put((phase, previous), key, stance)
+
+    def node_blend(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> list[tuple[ContactPhase, float]]:
+        """The contact sets node k's wrench is distributed over and their
+        weights (summing to 1): its phase alone, or during a landing ramp the
+        nested stances, the one without any ramping contact weighted 1 -
+        rho_max, ..., the whole phase rho_min; each ramping contact thereby
+        carries its own rho times its share."""
+        index = int(grid.phase_of_node[k])
+        phase = sequence.phases[index]
+        fractions = self.node_fractions(sequence, grid, k)
+        if not fractions or self._stance_phase(sequence, index, fractions) is None:
+            return [(phase, 1.0)]
+        order = sorted(fractions, key=fractions.get, reverse=True)
+        rhos = [1.0] + [fractions[name] for name in order] + [0.0]
+        blend = []
+        for j in range(len(order) + 1):
+            weight = rhos[j] - rhos[j + 1]
+            if weight > 0.0:
+                blend.append((self._stance_phase(sequence, index, order[j:]) if j < len(order) else phase, weight))
+        return blend
 
     def _wrench_node(self, k: int, neighbours: list[ContactPhase], reference: np.ndarray, rows: np.ndarray,
                      P_node: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> None:
@@ -767,7 +879,7 @@ class CentroidalOcp:
     def initial_guess(self, sequence: ContactSequence, grid: ShootingGrid, x0: np.ndarray) -> np.ndarray:
         """Paper Sec. V-C: CoM interpolated between the standing positions,
         at rest on every node, forces compensating gravity."""
-        height = float(x0[2] - standing_com(sequence.phase_at(grid.times[0]), 0.0)[2])
+        height = float(x0[2] - standing_com(sequence.phases[grid.phase_of_node[0]], 0.0)[2])
         guess = np.zeros(self.variable_size)
         end = standing_com(sequence.phases[-1], height)
         reference = self.window_reference(sequence, grid)
@@ -905,24 +1017,36 @@ class CentroidalOcp:
             nodal = primal[self.force_index]
             forces = {slot.name: nodal[:, slot.force_offset:slot.force_offset + 3 * len(slot.points_local)]
                       .reshape(len(grid.times), -1, 3) * weight for slot in self.slots}
-            for k in range(len(grid.times)):
-                acting = self.node_contact_points(sequence, grid, k)
-                for slot in self.slots:
-                    if slot.name not in acting:
-                        forces[slot.name][k] = 0.0
+            activity = self.force_activity(sequence, grid)
+            for index, slot in enumerate(self.slots):
+                forces[slot.name] *= activity[:, index, None, None]
         else:
             forces = self.distribute_wrenches(sequence, grid, wrench, reference)
         return CentroidalTrajectory(grid.times.copy(), x[:, :3].copy(), x[:, 3:6].copy(), accelerations,
-                                    x[:, 6:9] * mass, momentum_rates * mass, forces, mass, sequence.plan_id)
+                                    x[:, 6:9] * mass, momentum_rates * mass, forces, mass, sequence.plan_id,
+                                    grid.phase_of_node)
 
     def node_contact_points(self, sequence: ContactSequence, grid: ShootingGrid, k: int
                             ) -> dict[str, np.ndarray]:
-        """World contact points [m] of the effectors that may push at node k."""
-        return self._contact_points(self._node_phases(sequence, grid, k))
+        """World contact points [m] of the effectors of node k's phase (the
+        contacts a knot has; one that lifts off at the node is not one of them,
+        one that lands there is, with a force that ramps in from 0)."""
+        return self._contact_points((sequence.phases[grid.phase_of_node[k]],))
 
-    def _node_phases(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> tuple[ContactPhase, ...]:
-        """The phases of the intervals on either side of node k."""
-        return tuple(sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals)
+    def force_activity(self, sequence: ContactSequence, grid: ShootingGrid) -> np.ndarray:
+        """Scale of each effector's point forces in the node wrench (forces
+        control), shape (N+1, effectors): 1 in contact on both sides of the
+        node, else 0, and a landing contact's rho during its ramp (0 at its
+        touch-down): what the node parameters say (``_force_node``,
+        ``_ramp_forces``), what the trajectory reports."""
+        activity = np.zeros((len(grid.times), len(self.slots)))
+        for k in range(len(grid.times)):
+            neighbours = [sequence.phases[grid.phase_of_interval[i]] for i in (k - 1, k) if 0 <= i < self.intervals]
+            fractions = self.node_fractions(sequence, grid, k)
+            for index, slot in enumerate(self.slots):
+                if all(phase.contact(slot.name) is not None for phase in neighbours):
+                    activity[k, index] = fractions.get(slot.name, 1.0)
+        return activity
 
     def _contact_points(self, phases: tuple[ContactPhase, ...]) -> dict[str, np.ndarray]:
         """World contact points [m] of the effectors in contact in every one of ``phases``."""
@@ -979,27 +1103,30 @@ class CentroidalOcp:
         (the minimum-norm ones); NaN where no distribution exists."""
         weight = self.robot.mass * G0
         forces = {slot.name: np.zeros((len(grid.times), len(slot.points_local), 3)) for slot in self.slots}
-        groups: dict[tuple, tuple[_NodeContacts, list[int]]] = {}
+        groups: dict[tuple, tuple[_NodeContacts, list[int], list[float]]] = {}
         for k in range(len(grid.times)):
-            contacts = self._node_contacts(sequence, grid, k)
-            if contacts is not None:
-                # a switch node pushes with the contacts of one of its phases: the same group
-                key = (id(contacts.cone), contacts.point_counts)
-                groups.setdefault(key, (contacts, []))[1].append(k)
+            for phase, share in self.node_blend(sequence, grid, k):
+                contacts = self._phases_contacts((phase,))
+                if contacts is not None:
+                    key = (id(contacts.cone), contacts.point_counts)
+                    group = groups.setdefault(key, (contacts, [], []))
+                    group[1].append(k)
+                    group[2].append(share)
         # the nodes that share a contact set are distributed together
-        for contacts, nodes in groups.values():
+        for contacts, nodes, shares in groups.values():
             transfer = _wrench_transfer(reference - contacts.cone.contacts.reference_point)
             node_forces = contacts.cone.distribute(wrench[nodes] @ transfer.T * weight,
                                                    newton=self.distribution_newton)
+            node_forces = node_forces * np.asarray(shares)[:, None, None]
             cursor = 0
             for name, count in contacts.point_counts:
-                forces[name][nodes] = node_forces[:, cursor:cursor + count]
+                forces[name][nodes] += node_forces[:, cursor:cursor + count]
                 cursor += count
         return forces
 
     def _node_contacts(self, sequence: ContactSequence, grid: ShootingGrid, k: int) -> _NodeContacts | None:
-        """The exact cone of the contacts that may push at node k (None: no contact)."""
-        return self._phases_contacts(self._node_phases(sequence, grid, k))
+        """The exact cone of the contacts of node k's phase (None: no contact)."""
+        return self._phases_contacts((sequence.phases[grid.phase_of_node[k]],))
 
     def _phases_contacts(self, phases: tuple[ContactPhase, ...]) -> _NodeContacts | None:
         """The exact cone of the contacts in every one of ``phases`` (None: no contact), cached per
@@ -1064,6 +1191,14 @@ class _NodeContacts:
 
     cone: ExactCwc
     point_counts: tuple[tuple[str, int], ...]
+
+
+def _same_contacts(a: Sequence[ContactPatch], b: Sequence[ContactPatch]) -> bool:
+    """The same effectors on the same placements, in the same order."""
+    return len(a) == len(b) and all(
+        p is q or (p.effector == q.effector and p.friction_coefficient == q.friction_coefficient
+                   and np.array_equal(p.position_world, q.position_world)
+                   and np.array_equal(p.rotation_world, q.rotation_world)) for p, q in zip(a, b))
 
 
 def _interpolate_rows(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:

@@ -114,6 +114,14 @@ class OcpSettings:
         keep_total_duration: With ``duration_bounds``, keep the sum of the
             phase durations at its nominal value, so the solver only
             redistributes time among the phases.
+        landing_ramp_s: Time [s] over which a landing contact's force ramps
+            in from 0 at its touch-down (the OCP module docstring: at a node
+            tau [s] after the touch-down it carries at most rho = tau /
+            ``landing_ramp_s`` of its full share); 0 lets it carry at once.
+            0.1 s is one nominal shooting interval at 10 intervals/s: the
+            force's first-order hold already grew over the first interval
+            after a touch-down node; the ramp makes every window (a receding
+            horizon starts one anywhere in a phase) keep that ramp.
     """
 
     control: str = "wrench"
@@ -141,6 +149,7 @@ class OcpSettings:
     compiled: bool = False
     duration_bounds: tuple[float, float] | None = None
     keep_total_duration: bool = False
+    landing_ramp_s: float = 0.1
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -172,6 +181,8 @@ class OcpSettings:
             value = getattr(self, weight.name)
             if weight.name.startswith("weight_") and not (_is_number(value) and 0.0 <= value < float("inf")):
                 raise ConfigError("OcpSettings", weight.name, f"{value!r} is not a finite weight >= 0")
+        if not 0.0 <= self.landing_ramp_s < float("inf"):
+            raise ConfigError("OcpSettings", "landing_ramp_s", f"{self.landing_ramp_s!r} is not a finite time >= 0")
         if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
