@@ -12,7 +12,8 @@ about its frame origin and one point force at its centre of pressure) and
 
 Without a sequence it holds the reference posture; when ``plan_source`` is
 ``quasi_static`` it tracks wb_ik's quasi-static stand-in plan instead of
-waiting for the LPG. Time is injectable: with ``use_timer = false`` the owner
+waiting for the LPG. A newer sequence takes over with the LPG's first
+horizon of it; until then the running plan (or its end, standing) is tracked. Time is injectable: with ``use_timer = false`` the owner
 calls :meth:`SimNode.advance`; otherwise a wall-clock timer advances the
 simulation by one publish period per period.
 """
@@ -104,9 +105,10 @@ class SimNode(CountingNode):
                                              self.simulator.settings.armature, ControllerSettings.task_space())
         self.q_posture = self.robot.q_reference.copy()
         self.simulator.reset(self.q_posture)
-        self.sequence: ContactSequence | None = None
+        self.sequence: ContactSequence | None = None  # the newest received, and its start [s]
         self.start_s = 0.0
-        self.plan: PlanReference | None = None
+        self.plan: PlanReference | None = None  # the plan tracked (its own sequence), and its start [s]
+        self.plan_start_s = 0.0
         self.torque = np.zeros(len(mj.joint_names))
         self.pushes_received = 0
         self.trajectories_received = 0
@@ -146,21 +148,29 @@ class SimNode(CountingNode):
         self.sequence, self.start_s = sequence, start_s
         if self.plan_source == "quasi_static":
             trajectory = quasi_static_reference(self.robot, sequence)
-            self.plan = PlanReference(self.robot, sequence, trajectory, posture=self.q_posture)
-        else:
-            self.plan = None
+            self.plan, self.plan_start_s = PlanReference(self.robot, sequence, trajectory,
+                                                         posture=self.q_posture), start_s
+        # plan_source topic: the running plan stays tracked until the LPG's first horizon of this one
+        # (the LPG switches at its first tick at or after the start; letting go earlier drops the robot)
         self.get_logger().info(f"plan {sequence.plan_id}: {len(sequence.phases)} phases from t = {start_s:.3f} s")
 
     def _on_trajectory(self, msg: CentroidalTrajectoryMsg) -> None:
         self.trajectory_messages += 1  # every message, taken or not (the stepped runner waits for them)
-        if self.sequence is None or msg.plan_id != self.sequence.plan_id or not msg.knots:
+        if self.sequence is None or not msg.knots:
             return
-        trajectory = trajectory_from_msg(msg, self.start_s, self.robot.mass)
-        self.trajectories_received += 1
-        if self.plan is None:
-            self.plan = PlanReference(self.robot, self.sequence, trajectory, posture=self.q_posture)
+        if msg.plan_id == self.sequence.plan_id:
+            trajectory = trajectory_from_msg(msg, self.start_s, self.robot.mass)
+            if self.plan is None or self.plan.sequence is not self.sequence:
+                self.plan, self.plan_start_s = PlanReference(self.robot, self.sequence, trajectory,
+                                                             posture=self.q_posture), self.start_s
+            else:
+                self.plan.replace_trajectory(trajectory)
+        elif self.plan is not None and msg.plan_id == self.plan.sequence.plan_id:
+            # the LPG still runs the tracked plan until the newer one starts
+            self.plan.replace_trajectory(trajectory_from_msg(msg, self.plan_start_s, self.robot.mass))
         else:
-            self.plan.replace_trajectory(trajectory)
+            return
+        self.trajectories_received += 1
 
     def _on_push(self, msg: WrenchStamped) -> None:
         push = Push(xyz_of(msg.wrench.force), self.time_s, self.push_duration, xyz_of(msg.wrench.torque))
@@ -169,8 +179,8 @@ class SimNode(CountingNode):
         self.get_logger().info(f"push {push.force_world.tolist()} N for {push.duration} s at t = {self.time_s:.3f} s")
 
     def _reference(self, measured: MeasuredState) -> WholeBodyReference:
-        if self.plan is not None and self.sequence is not None:
-            plan_time = float(np.clip(measured.time - self.start_s, 0.0, self.sequence.duration))
+        if self.plan is not None:
+            plan_time = float(np.clip(measured.time - self.plan_start_s, 0.0, self.plan.sequence.duration))
             return self.plan.at(plan_time)
         contacts = link_effectors(self.robot)  # feet, not the hands a scenario may use
         nv = self.robot.model.nv
