@@ -18,7 +18,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from centroidal_lpg.bag.__main__ import main  # noqa: E402
-from centroidal_lpg.bag.check import CHECKS, BagData, Bounds, run_checks  # noqa: E402
+from centroidal_lpg.bag.check import BagData, Bounds, run_checks  # noqa: E402
 from centroidal_lpg.bag.writer import BagWriter  # noqa: E402
 
 GRAVITY = 9.81  # [m/s^2], Pinocchio's default

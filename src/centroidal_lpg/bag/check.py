@@ -84,6 +84,10 @@ SPACING_TOLERANCE = 0.01
 """Central differences need both neighbours at spacings equal within this fraction [-]."""
 
 
+GAUSS_3 = [(float(x + 1) / 2, float(w) / 2) for x, w in zip(*np.polynomial.legendre.leggauss(3))]
+"""3-node Gauss-Legendre on [0, 1]: (node, weight), exact up to degree 5."""
+
+
 class BagUnreadable(Exception):
     """The bag cannot be read (no metadata.yaml, corrupt file, unknown type)."""
 
@@ -370,6 +374,11 @@ class BagData:
         """m g [N]."""
         return self.mass * float(np.linalg.norm(self.gravity))
 
+    @functools.cached_property
+    def integration_errors(self) -> list[tuple[float, str, np.ndarray]]:
+        """:func:`integration_errors` of this bag (three checks read them)."""
+        return integration_errors(self)
+
     def states(self) -> Iterator[StateSample]:
         """Every centroidal state with forces: references, then horizon knots."""
         for msg in self.of(TOPIC_REFERENCE):
@@ -443,8 +452,13 @@ def _numbers(value: Any) -> Iterator[float]:
         for item in value:
             yield from _numbers(item)
     elif dataclasses.is_dataclass(value):
-        for f in dataclasses.fields(value):
-            yield from _numbers(getattr(value, f.name))
+        for name in _field_names(type(value)):
+            yield from _numbers(getattr(value, name))
+
+
+@functools.lru_cache(maxsize=None)
+def _field_names(kind: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(kind))
 
 
 def _message_stamp(msg: Any, receive_ns: int) -> float:
@@ -524,8 +538,7 @@ def integrate_interval(knot0: Any, knot1: Any, mass: float, gravity: np.ndarray
     torque1 = _xyz(knot1.angular_momentum_rate) + np.cross(_xyz(knot1.com), mass * (a1 - gravity))
     L1 = L0.copy()
     # dL/dt = T_O(t) - c(t) x m (c''(t) - g) is a quartic: 3 Gauss-Legendre nodes are exact
-    nodes, weights = np.polynomial.legendre.leggauss(3)
-    for sigma, weight in zip((nodes + 1) / 2, weights / 2):
+    for sigma, weight in GAUSS_3:
         t = sigma * h
         acceleration = (1 - sigma) * a0 + sigma * a1
         com = c0 + v0 * t + a0 * t * t / 2 + (a1 - a0) * t * t * sigma / 6
@@ -534,40 +547,46 @@ def integrate_interval(knot0: Any, knot1: Any, mass: float, gravity: np.ndarray
     return c1, v1, L1
 
 
-def _integration(bag: BagData, bounds: Bounds, name: str, unit: str, index: int, bound: float) -> CheckResult:
+def integration_errors(bag: BagData) -> list[tuple[float, str, np.ndarray]]:
+    """(stamp of knot k+1 [s], which knots, |error| of c [m], c' [m/s], L
+    [kg m^2/s]) of every interval of every horizon."""
+    errors = []
+    mass, gravity = bag.mass, bag.gravity
+    for horizon in bag.of(TOPIC_TRAJECTORY):
+        start = _stamp(horizon.header)
+        for k in range(len(horizon.knots) - 1):
+            knot0, knot1 = horizon.knots[k], horizon.knots[k + 1]
+            predicted = integrate_interval(knot0, knot1, mass, gravity)
+            published = (_xyz(knot1.com), _xyz(knot1.com_velocity), _xyz(knot1.angular_momentum))
+            errors.append((_stamp(knot1.header), f"knot {k} -> {k + 1} of the horizon stamped {start:.3f} s",
+                           np.array([np.linalg.norm(p - q) for p, q in zip(predicted, published)])))
+    return errors
+
+
+def _integration(bag: BagData, name: str, unit: str, index: int, bound: float) -> CheckResult:
     out = Collector(name, unit, bound)
-    horizons = bag.of(TOPIC_TRAJECTORY)
-    if horizons:
-        mass, gravity = bag.mass, bag.gravity
-        fields = ("com", "com_velocity", "angular_momentum")
-        for horizon in horizons:
-            start = _stamp(horizon.header)
-            for k in range(len(horizon.knots) - 1):
-                knot0, knot1 = horizon.knots[k], horizon.knots[k + 1]
-                predicted = integrate_interval(knot0, knot1, mass, gravity)[index]
-                error = np.linalg.norm(predicted - _xyz(getattr(knot1, fields[index])))
-                out.add(float(error), _stamp(knot1.header), TOPIC_TRAJECTORY,
-                        f"knot {k} -> {k + 1} of the horizon stamped {start:.3f} s")
+    for time_s, detail, errors in bag.integration_errors:
+        out.add(float(errors[index]), time_s, TOPIC_TRAJECTORY, detail)
     return out.result()
 
 
 @check("integration_com")
 def check_integration_com(bag: BagData, bounds: Bounds) -> CheckResult:
     """|c at knot k+1 - c integrated from knot k| [m]."""
-    return _integration(bag, bounds, "integration_com", "m", 0, bounds.integration_com)
+    return _integration(bag, "integration_com", "m", 0, bounds.integration_com)
 
 
 @check("integration_com_velocity")
 def check_integration_com_velocity(bag: BagData, bounds: Bounds) -> CheckResult:
     """|c' at knot k+1 - c' integrated from knot k| [m/s]."""
-    return _integration(bag, bounds, "integration_com_velocity", "m/s", 1, bounds.integration_com_velocity)
+    return _integration(bag, "integration_com_velocity", "m/s", 1, bounds.integration_com_velocity)
 
 
 @check("integration_angular_momentum")
 def check_integration_angular_momentum(bag: BagData, bounds: Bounds) -> CheckResult:
     """|L at knot k+1 - L integrated from knot k| [kg m^2/s]."""
     bound = bounds.integration_angular_momentum * bag.mass
-    return _integration(bag, bounds, "integration_angular_momentum", "kg m^2/s", 2, bound)
+    return _integration(bag, "integration_angular_momentum", "kg m^2/s", 2, bound)
 
 
 def _planned_states(bag: BagData) -> Iterator[tuple[StateSample, list[Phase]]]:
