@@ -233,8 +233,9 @@ def test_na_passes_unless_required(tmp_path, robot, capsys):
         main(["check", str(path), "--require", "no_such_check"])
 
 
-def test_unreadable_bag_exits_2(tmp_path, robot):
+def test_unreadable_bag_or_unknown_robot_exits_2(tmp_path, robot):
     path = write_bag(tmp_path / "bag", robot)
+    assert main(["check", str(path), "--robot", "nobody"]) == 2  # no URDF to check against
     (path / "metadata.yaml").unlink()
     assert main(["check", str(path)]) == 2
     for mcap in path.glob("*.mcap"):

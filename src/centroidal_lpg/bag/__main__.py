@@ -62,12 +62,13 @@ def main(argv: list[str] | None = None) -> int:
         mcaps = sorted(args.bag.glob("*.mcap"))
         streamed = sum(1 for path in mcaps for _ in stream_mcap(path))
         print(f"streaming read: {streamed} messages in {len(mcaps)} MCAP file(s)")
+        bounds = Bounds.from_yaml(args.bounds) if args.bounds else Bounds.from_yaml()
         try:
             bag = BagData.read(args.bag, args.robot)
+            results = run_checks(bag, bounds)
         except BagUnreadable as error:
             print(f"unreadable: {error}")
             return 2
-        results = run_checks(bag, Bounds.from_yaml(args.bounds) if args.bounds else Bounds.from_yaml())
         print(f"bag {args.bag}, robot {bag.robot}, m g = {bag.weight:.2f} N")
         print(format_report(results))
         return exit_code(results, args.require)

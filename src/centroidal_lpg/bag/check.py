@@ -344,8 +344,15 @@ class BagData:
 
     @functools.cached_property
     def robot_config(self) -> dict:
-        """config/robots/<robot>.yaml as data."""
-        return yaml.safe_load((CONFIG_DIR / "robots" / f"{self.robot}.yaml").read_text())
+        """config/robots/<robot>.yaml as data.
+
+        Raises:
+            BagUnreadable: No such robot.
+        """
+        path = CONFIG_DIR / "robots" / f"{self.robot}.yaml"
+        if not path.is_file():
+            raise BagUnreadable(f"unknown robot '{self.robot}' (no {path})")
+        return yaml.safe_load(path.read_text())
 
     @functools.cached_property
     def model(self) -> Any:
@@ -704,11 +711,15 @@ class BodySample:
 
 
 def _joint_indices(model: Any, names: list[str]) -> tuple[list[int], list[int]]:
-    """idx_q, idx_v of the named (1-dof) joints; KeyError for an unknown name."""
+    """idx_q, idx_v of the named (1-dof) joints.
+
+    Raises:
+        BagUnreadable: A joint the URDF does not have (another robot's bag?).
+    """
     idx_q, idx_v = [], []
     for name in names:
         if not model.existJointName(name):
-            raise KeyError(name)
+            raise BagUnreadable(f"joint '{name}' is not in the URDF (robot '{model.name}')")
         joint = model.joints[model.getJointId(name)]
         idx_q.append(joint.idx_q)
         idx_v.append(joint.idx_v)
