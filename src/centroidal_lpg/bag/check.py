@@ -179,9 +179,26 @@ class Collector:
 
 @dataclass(frozen=True)
 class Bounds:
-    """``config/check.yaml`` (units there and in the field names' docs).
+    """The bounds of ``config/check.yaml``; defaults are the issue's values.
 
-    Attributes: see config/check.yaml; weights are in m g, lengths in m.
+    Attributes:
+        newton_euler_linear: |m (c'' - g) - sum f| [m g].
+        newton_euler_angular: |dL/dt - sum (p - c) x f| [m g * 1 m].
+        integration_com: Knot-to-knot CoM error [m].
+        integration_com_velocity: Knot-to-knot CoM velocity error [m/s].
+        integration_angular_momentum: Knot-to-knot L error per kg [m^2/s].
+        friction_margin: |f_t| / (mu f_n) <= 1 - margin [-].
+        cop_outside_patch: CoP outside its sole [m].
+        contact_position: Published contact point off its plan patch [m].
+        swing_force: Force on an effector out of contact [m g].
+        ik_com: Whole-body CoM against the reference [m].
+        ik_angular_momentum_relative: L error, fraction of max |L_ref| [-].
+        ik_angular_momentum_absolute: L error floor [kg m^2/s].
+        whole_body: Base-row residual [m g] (force), [m g * 1 m] (torque).
+        joint_position: Beyond the URDF limits [rad or m].
+        joint_velocity: |v| / URDF velocity limit [-].
+        joint_effort: |tau| / URDF effort limit [-].
+        stamp_backwards: A stamp earlier than its topic's previous one [s].
     """
 
     newton_euler_linear: float = 1e-6
