@@ -8,7 +8,10 @@ and publishes at ``publish_rate``: ``joint_states`` (position, velocity,
 applied effort), ``base_pose``, ``centroidal_state_measured`` (c, dc, L from
 Pinocchio on the measured state; per effector in contact the measured wrench
 about its frame origin and one point force at its centre of pressure) and
-``/clock`` (the simulation time, for nodes run with use_sim_time).
+``/clock`` (the simulation time, for nodes run with use_sim_time). On
+``lpg/status`` (source ``sim``) it says once that the robot fell (ERROR
+``fell``) and, timer-driven, once per plan that the physics runs slower than
+the wall clock (WARN ``slower_than_real_time``, with the factor).
 
 Without a sequence it holds the reference posture; when ``plan_source`` is
 ``quasi_static`` it tracks wb_ik's quasi-static stand-in plan instead of
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -29,19 +33,20 @@ from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
 from lpg_msgs.msg import CentroidalTrajectory as CentroidalTrajectoryMsg
 from lpg_msgs.msg import ContactForce, ContactPointForce
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
+from lpg_msgs.msg import SolverStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from centroidal_lpg.contacts import ContactSequence
-from centroidal_lpg.nodes.common import (QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_SEQUENCE, TOPIC_TRAJECTORY,
-                                         CountingNode)
+from centroidal_lpg.nodes.common import (QOS_LATCHED, QOS_STREAM, TOPIC_MEASURED, TOPIC_SEQUENCE, TOPIC_STATUS,
+                                         TOPIC_TRAJECTORY, CountingNode, status_msg)
 from centroidal_lpg.nodes.conversions import (point_msg, sequence_from_msg, time_to_msg, trajectory_from_msg,
                                               vector_msg, xyz_of)
 from centroidal_lpg.robot import load_robot
 from centroidal_lpg.scenario import load_scenario
 from centroidal_lpg.trajectory import CentroidalState
 
-from .closed_loop import RunLog, fallen
+from .closed_loop import FALL_HEIGHT_RATIO, FALL_TILT, RunLog, fallen
 from .controller import ControllerSettings, TrackingController, WholeBodyReference, standing_forces
 from .model import SimSettings, link_effectors
 from ..reference import quasi_static_reference
@@ -51,6 +56,11 @@ from .simulator import ContactWrench, MeasuredState, Push, Simulator
 TOPIC_PUSH = "push"
 TOPIC_BASE = "base_pose"
 PLAN_SOURCES = ("topic", "quasi_static")
+SOURCE = "sim"
+REAL_TIME_WINDOW_S = 5.0
+"""Wall time over which the timer-driven physics' real-time factor is measured [s]."""
+REAL_TIME_WARN = 0.9
+"""Real-time factor below which a running plan gets one WARN ``slower_than_real_time``."""
 
 
 class SimNode(CountingNode):
@@ -120,6 +130,11 @@ class SimNode(CountingNode):
         self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE, QOS_STREAM)
         self.measured_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_MEASURED, QOS_STREAM)
         self.clock_publisher = self.create_publisher(Clock, "/clock", QOS_STREAM)
+        self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
+        self._fall_reported = False
+        self._slow_reported_plan = 0  # the plan id whose run was reported slower than real time
+        self._window: tuple[float, float] | None = None  # (wall [s], sim time [s]) at the window's start
+        self._timer_driven = use_timer
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         self.create_subscription(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, self._on_trajectory, QOS_STREAM)
         self.create_subscription(WrenchStamped, TOPIC_PUSH, self._on_push, QOS_STREAM)
@@ -207,7 +222,47 @@ class SimNode(CountingNode):
             self.simulator.step(output.torque)
         measured = self.simulator.measure()
         self.publish(measured)
+        self._report(measured)
         return measured
+
+    def _status(self, level: int, reason: str, text: str) -> None:
+        """One ``lpg/status`` from this node about the tracked plan, and the same line in its log."""
+        (self.get_logger().error if level == SolverStatus.ERROR else self.get_logger().warning)(text)
+        plan_id = self.plan.sequence.plan_id if self.plan is not None else 0
+        fields = {}
+        if self.plan is not None:
+            fields = dict(plan_time=self.time_s - self.plan_start_s, plan_duration=self.plan.sequence.duration)
+        self.status_publisher.publish(status_msg(SOURCE, self.time_s, level, plan_id=plan_id,
+                                                 active_plan_id=plan_id, error_reason=reason, message=text,
+                                                 **fields))
+
+    def _report(self, measured: MeasuredState) -> None:
+        """Say once that the robot fell, and once per plan that the physics
+        (timer-driven) runs slower than the wall clock."""
+        if self.fell and not self._fall_reported:
+            self._fall_reported = True
+            self._status(SolverStatus.ERROR, "fell",
+                         f"the robot fell at t = {measured.time:.3f} s: CoM z {measured.centroidal.com[2]:.3f} m "
+                         f"(a fall: below {FALL_HEIGHT_RATIO:g} x {self._initial_height:.3f} m, or the base "
+                         f"tilted over {FALL_TILT:g} rad)")
+        if not self._timer_driven:
+            return  # its owner sets the pace
+        now = time.monotonic()
+        if self._window is None:
+            self._window = (now, measured.time)
+            return
+        wall_s, sim_s = now - self._window[0], measured.time - self._window[1]
+        if wall_s < REAL_TIME_WINDOW_S:
+            return
+        self._window = (now, measured.time)
+        plan = self.plan
+        running = plan is not None and measured.time - self.plan_start_s < plan.sequence.duration
+        factor = sim_s / wall_s
+        if running and factor < REAL_TIME_WARN and self._slow_reported_plan != plan.sequence.plan_id:
+            self._slow_reported_plan = plan.sequence.plan_id
+            self._status(SolverStatus.WARN, "slower_than_real_time",
+                         f"physics at {factor:.2f} x real time over the last {wall_s:.1f} s: nodes on this "
+                         "/clock run as slow (the physics and the controller do not keep up with the wall clock)")
 
     def _record(self, measured: MeasuredState, reference: WholeBodyReference, saturated: bool) -> None:
         log = self.log
