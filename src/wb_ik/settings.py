@@ -163,6 +163,37 @@ class FeasibilityThresholds:
 
 
 @dataclass(frozen=True)
+class DynamicsSettings:
+    """Inverse-dynamics QP of :mod:`wb_ik.dynamics` (contact forces and joint
+    torques of each IK step).
+
+    Attributes:
+        friction_facets: Facets of the pyramid inscribed in each point's
+            friction cone [-] (>= 3; 8 keeps 92 % of the cone's radius).
+        force_regularization: Weight of ||f||^2 beside ||f - f_planned||^2 [-]:
+            keeps the Hessian definite where nothing is planned.
+        slack_weight: Weight of the slacks of the base rows and torque limits
+            against ||f - f_planned||^2 [-]: a feasible step's slacks are
+            ~ |f - f_planned| / slack_weight (then removed, see ``tolerance``);
+            at 1e6 and more ProxQP ran to its iteration limit on infeasible steps.
+        tolerance: Slacks [N, N m] below which a step is feasible (its forces
+            are then corrected onto the base rows exactly), and the torque
+            excess [N m] and cone violation [N] accepted with them.
+        eps_abs: ProxQP absolute tolerance [N, N m].
+        eps_rel: ProxQP relative tolerance [-].
+        max_iter: ProxQP iteration limit, outer and inner.
+    """
+
+    friction_facets: int = 8
+    force_regularization: float = 1e-4
+    slack_weight: float = 1e4
+    tolerance: float = 0.05
+    eps_abs: float = 1e-8
+    eps_rel: float = 1e-10
+    max_iter: int = 100
+
+
+@dataclass(frozen=True)
 class RobotLimitOverride:
     """Replacement of URDF limits that the URDF gets wrong.
 
@@ -191,6 +222,7 @@ class IkSettings:
     swing_yield: SwingYield = field(default_factory=SwingYield)
     initial_configuration: InitialSettings = field(default_factory=InitialSettings)
     feasibility: FeasibilityThresholds = field(default_factory=FeasibilityThresholds)
+    dynamics: DynamicsSettings = field(default_factory=DynamicsSettings)
     robots: dict[str, RobotLimitOverride] = field(default_factory=dict)
 
     @classmethod
@@ -234,8 +266,11 @@ class IkSettings:
     @property
     def fingerprint(self) -> str:
         """``IK_REVISION`` and a digest of every setting: equal fingerprints
-        give equal motions from equal plans."""
-        digest = hashlib.sha256(json.dumps(asdict(self), sort_keys=True, default=str).encode()).hexdigest()
+        give equal motions from equal plans (``dynamics`` is left out: it
+        computes forces and torques of a motion, it does not change it)."""
+        settings = asdict(self)
+        del settings["dynamics"]
+        digest = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()
         return f"r{IK_REVISION}-{digest[:12]}"
 
     def validate(self, source: str = "<settings>") -> None:
@@ -265,6 +300,12 @@ class IkSettings:
                                           init.damping) <= 0:
             raise ConfigError(source, "initial_configuration",
                               "max_iterations >= 1; tolerances and damping > 0")
+        dynamics = self.dynamics
+        if dynamics.friction_facets < 3 or dynamics.max_iter < 1 or min(
+                dynamics.force_regularization, dynamics.slack_weight, dynamics.tolerance, dynamics.eps_abs) <= 0 \
+                or dynamics.eps_rel < 0:
+            raise ConfigError(source, "dynamics", "friction_facets >= 3, max_iter >= 1; weights and "
+                              "tolerances > 0")
         for name, override in self.robots.items():
             for value in (override.effort_limit, override.velocity_limit):
                 if value is not None and value <= 0:
