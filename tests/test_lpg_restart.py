@@ -2,10 +2,11 @@
 
 One process per node, wall clock, open loop (contact_sequence, lpg, ik): the
 restarted lpg gets the running plan from ``contact_sequence`` (transient
-local, held by the live contact_sequence process), picks it up at its
-current plan time from the robot's state (the IK's, which held during the
-outage) without jumping ahead, the IK is within 1 cm of the reference 1 s
-after the restart, and the walk completes at rest over its last support.
+local, held by the live contact_sequence process) and resumes it from the
+robot's state (the IK's, which held during the outage) at the robot's plan
+time, later by the outage, never jumping ahead; the IK follows the resumed
+timeline and is within 1 cm of the reference 1 s after the restart, and the
+walk completes at rest over its last support.
 """
 
 from __future__ import annotations
@@ -64,8 +65,6 @@ def _long_walk(folder: Path) -> Path:
     return path
 
 
-@pytest.mark.xfail(strict=False, reason="under a loaded full suite the restarted walk once ended still moving "
-                   "(final CoM speed 0.14 m/s, session 10, 1 of 4 runs); open in the closing note of issue 18")
 def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     domain = domain_id_for(63)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -101,9 +100,9 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
         _wait(lambda: sequences, "the contact sequence")
         sequence, start_s = sequence_from_msg(sequences[0])
 
-        def plan_time(msg) -> float:
+        def plan_time(msg) -> float:  # by the clock, as sent
             return time_from_msg(msg.header.stamp) - start_s
-        _wait(lambda: references and plan_time(references[-1][1]) >= KILL_AT, "the walk to reach the kill time")
+        _wait(lambda: references and references[-1][1].plan_time >= KILL_AT, "the walk to reach the kill time")
         first.send_signal(signal.SIGKILL)
         first.wait(timeout=10)
         killed_at, killed_at_ros = time.monotonic(), time.time()  # the nodes' ROS clock is the system clock
@@ -132,14 +131,22 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     first_tick = min(time_from_msg(m.header.stamp) for m in after + ik_states
                      if time_from_msg(m.header.stamp) > time_from_msg(last_before.header.stamp))
     recovery_s = first_tick - killed_at_ros
-    print(f"restart: first new reference {recovery_s:.2f} s after the SIGKILL (plan time "
-          f"{plan_time(last_before):.2f} -> {first_tick - start_s:.2f} s; first received {resumed:.2f} s)")
+    print(f"restart: first new reference {recovery_s:.2f} s after the SIGKILL at plan time "
+          f"{last_before.plan_time:.2f} s; resumed at plan time {after[0].plan_time:.2f} s, "
+          f"{resumed - after[0].plan_time:.2f} s later than sent)")
     assert {m.plan_id for m in after} == {sequence.plan_id}
     assert resumed > plan_time(last_before)
     assert recovery_s < 30.0
-    # The restarted node resumes where the robot is: the IK's last state before it
+    # The restarted node resumes where the robot is: the IK's last state before it, at its plan time
+    # (the clock's plan time is seconds ahead: the feet would have to be where they have never been)
     ik_before = [m for m in ik_states if time_from_msg(m.header.stamp) <= time_from_msg(last_before.header.stamp)]
     assert np.linalg.norm(xyz_of(after[0].com) - xyz_of(ik_before[-1].com)) < 0.01
+    assert abs(after[0].plan_time - ik_before[-1].plan_time) < 1e-6, (after[0].plan_time, ik_before[-1].plan_time)
+    assert all(b.plan_time > a.plan_time for a, b in zip(after, after[1:]))
+    # and every output says so: stamp minus plan_time is the resumed start, later by the outage
+    resumed_start = time_from_msg(after[0].header.stamp) - after[0].plan_time
+    assert resumed_start > start_s + 1.0
+    assert all(abs(time_from_msg(m.header.stamp) - m.plan_time - resumed_start) < 1e-6 for m in after)
     robot = load_robot("talos")
     # the ticks' statuses (WARNs say a missed rate or the wait for the robot's state)
     lpg_after = [s for received, s in statuses if received > killed_at and s.source == "lpg" and s.level != s.WARN]
@@ -147,7 +154,7 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     assert sum(s.converged for s in lpg_after) >= 0.9 * len(lpg_after)
     # the walk completes: the last reference rests over the final support
     final = after[-1]
-    assert plan_time(final) + 1.0 / RATE > sequence.duration - 1e-9
+    assert final.plan_time + 1.0 / RATE > sequence.duration - 1e-9
     assert np.linalg.norm(xyz_of(final.com_velocity)) < 0.02
     sole = robot.config.effectors["left_sole"].points_in_contact_frame  # both soles: the same rectangle
     corners = np.concatenate([sole @ c.rotation_world.T + c.position_world for c in sequence.phases[-1].contacts])
@@ -161,7 +168,7 @@ def test_killed_lpg_restarts_and_the_walk_completes(tmp_path):
     assert len(tracked) >= 0.8 * len(after)  # all but 2 idle; a loaded IK node skips a few (42 of 49 seen)
     # the IK may miss a step on the jump to the resumed plan (a QP at its iteration cap, seen once in CI), not later
     ik_errors = [s.plan_time for _, s in statuses if s.source == "ik" and s.level == lpg_msgs.SolverStatus.ERROR]
-    assert len(ik_errors) <= 2 and all(t < plan_time(after[len(after) // 2]) for t in ik_errors), ik_errors
+    assert len(ik_errors) <= 2 and all(t < after[len(after) // 2].plan_time for t in ik_errors), ik_errors
     errors = np.array([np.linalg.norm(xyz_of(i.com) - xyz_of(r.com)) for i, r in tracked])
     print(f"IK CoM error after the restart [mm]: {np.round(errors * 1e3, 1).tolist()}")
     # back within 1 cm of the reference within 1 s of the restart, and at the end

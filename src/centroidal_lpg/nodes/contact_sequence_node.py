@@ -25,13 +25,16 @@ Timing rule: a plan asks to start at the node's clock when it is admitted
 plus ``start_delay``, or at its own ``header.stamp`` when that is later;
 the bridging rule may move the start later (to the end of a step in
 progress). The lpg node switches to it at its first tick at or after that
-stamp.
+stamp. The running plan's start follows the lpg's ``lpg/status`` (stamp
+minus ``plan_time``): a plan the lpg resumed after an outage runs later
+than it was sent, and a next plan is bridged on that timeline.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import sys
 import threading
 import traceback
@@ -56,6 +59,8 @@ from .conversions import check_plan_bounds, plan_from_msg, sequence_to_msg, time
 SOURCE = "contact_sequence"
 BATCH_PERIOD_S = 0.02
 """How often queued plans are admitted [s] (steady clock, sim time or not)."""
+RESUME_TOLERANCE_S = 1e-3
+"""A running plan whose start, as the lpg reports it, is later by more has been resumed [s]."""
 BATCH_SIZE = 64
 """Most plans admitted in one batch: the subscription keeps being served in a flood."""
 
@@ -95,6 +100,8 @@ class ContactSequenceNode(CountingNode):
         self.create_subscription(ContactPlan, TOPIC_PLAN, self._on_plan, QOS_PLAN, raw=True,
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(BATCH_PERIOD_S, self.admit_queued, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # the lpg decides when a plan runs: a plan it resumed after an outage runs later than it was sent
+        self.create_subscription(SolverStatus, TOPIC_STATUS, self._on_status, QOS_STREAM)
         self.running: RunningPlan | None = None
         self.accepted = 0
         self.rejected: list[PlanError] = []
@@ -115,6 +122,18 @@ class ContactSequenceNode(CountingNode):
         self.received_publisher.publish(data)  # recorded exactly as received, before anything else
         with self._lock:
             self._queue.append(data)
+
+    def _on_status(self, msg: SolverStatus) -> None:
+        """Follow the running plan's start as the lpg runs it (bridging a next plan needs it)."""
+        running = self.running
+        if msg.source != "lpg" or running is None or msg.plan_id != running.sequence.plan_id \
+                or msg.active_plan_id != msg.plan_id:
+            return
+        start_s = time_from_msg(msg.header.stamp) - msg.plan_time
+        if start_s > running.start_s + RESUME_TOLERANCE_S:
+            self.running = dataclasses.replace(running, start_s=start_s)
+            self.get_logger().info(f"plan {msg.plan_id} resumed by the lpg {start_s - running.start_s:.3f} s "
+                                   "later than planned")
 
     def admit_queued(self) -> None:
         """Admit up to BATCH_SIZE queued plans: the newest valid one is

@@ -280,7 +280,8 @@ def knot_contact_points(trajectory: CentroidalTrajectory, sequence: ContactSeque
 
 def state_to_msg(state: CentroidalState, start_time_s: float, plan_id: int, frame_id: str,
                  points_world: Mapping[str, np.ndarray]) -> CentroidalStateMsg:
-    """CentroidalState message stamped ``start_time_s + state.time`` [s].
+    """CentroidalState message stamped ``start_time_s + state.time`` [s],
+    with ``plan_time = state.time``.
 
     Args:
         state: The state (its time is relative to the sequence start).
@@ -291,7 +292,7 @@ def state_to_msg(state: CentroidalState, start_time_s: float, plan_id: int, fram
             shape (P, 3) each; effectors absent from it are not in contact
             and are left out of the message.
     """
-    msg = CentroidalStateMsg(plan_id=int(plan_id), com=point_msg(state.com),
+    msg = CentroidalStateMsg(plan_id=int(plan_id), plan_time=float(state.time), com=point_msg(state.com),
                              com_velocity=vector_msg(state.com_velocity),
                              com_acceleration=vector_msg(state.com_acceleration),
                              angular_momentum=vector_msg(state.angular_momentum),

@@ -217,7 +217,8 @@ class IkNode(CountingNode):
         if known is None:
             self.ignored += 1  # a reference of a plan whose sequence never reached this node
             return
-        self.sequence, self.start_s = known
+        # the plan's start as the lpg runs it (later than the sequence's stamp after a resumed outage)
+        self.sequence, self.start_s = known[0], time_s - msg.plan_time
         reference = state_from_msg(msg, self.start_s)
         if not self._initialised:
             # start on the plan's own CoM at the first reference's time

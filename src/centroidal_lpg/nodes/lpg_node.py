@@ -11,17 +11,20 @@ status; nothing non-finite is ever published. After its last tick
 (plan time >= duration) a plan is done and the node idles.
 
 A restarted node (or one started late) gets the running plan from
-``contact_sequence`` (transient local) and picks it up at its current plan
-time, from the robot's current state: the newest measured state in closed
-loop, the IK's whole-body state (``ik/latest_state``, latched) in open loop. It
+``contact_sequence`` (transient local) and picks it up from the robot's
+current state: the newest measured state in closed loop, the IK's
+whole-body state (``ik/latest_state``, latched) in open loop. When that
+state belongs to the plan and carries an earlier ``plan_time`` (the robot
+stopped during the outage) the plan resumes at that plan time, its start
+moved later by the outage (every output's ``plan_time`` says so; the IK and
+contact_sequence follow it); otherwise at the clock's plan time. It
 waits, with a WARN status once a second, until one arrives. In open loop
 it starts from rest where the plan starts only when no IK has moved the
 robot: the subscription matched the IK's latched publisher ``MATCH_GRACE_S``
 ago and got nothing (an IK that has a state sends it on matching), or no IK
 is on the graph for ``STATE_WAIT_S``; an IK that is on the graph but not yet
-matched (slow discovery on a loaded machine) is waited for. It never jumps
-ahead in the plan. A plan that ended before the node started is not
-replayed.
+matched (slow discovery on a loaded machine) is waited for. A plan that
+ended (at the robot's plan time) before the node started is not replayed.
 
 A plan whose OCP preparation fails gets an ERROR status
 (``ocp_prepare_failed``) and is dropped; the running plan stays active. On
@@ -70,8 +73,12 @@ from .parameters import declare, lpg_specs, ocp_settings_with, refusal
 
 SOURCE = "lpg"
 STATE_WAIT_S = 2.0
-"""Open loop, how long a node that meets a running plan waits for the IK's
-state before it takes the robot to be where the plan started, at rest [s]."""
+"""Open loop, how long a node that meets a running plan and sees no IK on
+the graph waits before it takes the robot to be where the plan started, at
+rest [s]."""
+MATCH_GRACE_S = 1.0
+"""Open loop, how long after matching the IK's latched state publisher
+without receiving a state the node takes the IK to have none [s]."""
 
 
 def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> CentroidalTrajectory:
@@ -96,7 +103,9 @@ class ActivePlan:
 
     Attributes:
         sequence: Its contact sequence.
-        start_s: Absolute time of its start (the ContactSequence stamp) [s].
+        start_s: Absolute time of its start [s]: the ContactSequence stamp,
+            later by an outage after which the plan resumed where the robot
+            had stopped.
         last: Last good horizon solution, for the fallback.
         done: True after its last tick.
     """
@@ -329,12 +338,6 @@ class LpgNode(CountingNode):
         # A fresh node (first start or restart) meeting a plan that is already
         # running has no state of its own to continue from: the robot's is the one.
         joined_late = self.active is None and plan_time > 1.0 / self.rate + 1e-9
-        if joined_late and plan_time >= sequence.duration:
-            self._drop(pending)
-            self.active = ActivePlan(sequence, start_s, done=True)
-            self.get_logger().info(f"plan {sequence.plan_id} ended {plan_time - sequence.duration:.3f} s "
-                                   "before this node started: not replayed")
-            return ""
         topic = TOPIC_MEASURED if self.closed_loop else TOPIC_IK_LATEST
         state, how = None, "from rest"
         if joined_late and measured is None:
@@ -347,8 +350,21 @@ class LpgNode(CountingNode):
                         f"on {topic}")
             how = f"from rest: {unmoved}"
         self._waiting_since_s = self._matched_since_s = None
+        if joined_late and measured is not None and measured.plan_id == sequence.plan_id \
+                and 0.0 < measured.plan_time < plan_time:
+            # the robot stopped where the outage left it (the IK held): the rest of the plan runs from
+            # there, later by the outage; jumping ahead would put its feet where they have never been
+            start_s, plan_time = time_s - measured.plan_time, measured.plan_time
+        if joined_late and plan_time >= sequence.duration:
+            self._drop(pending)
+            self.active = ActivePlan(sequence, start_s, done=True)
+            self.get_logger().info(f"plan {sequence.plan_id} ended {plan_time - sequence.duration:.3f} s "
+                                   "before this node started: not replayed")
+            return ""
         if measured is not None and (self.closed_loop or joined_late):
             state, how = state_from_msg(measured, start_s), f"from the robot's state ({topic})"
+            if start_s != pending[1]:
+                how += f", {start_s - pending[1]:.3f} s later than planned"
         elif self.active is not None and self.active.last is not None:
             state, how = self.active.last.state_at(time_s - self.active.start_s), "from the previous plan"
         robot = load_robot(sequence.robot)
