@@ -4,9 +4,10 @@
         [--control wrench] [--bag bags/serve_<date>] [--single-process]
         [--scenario NAME] [--sim] [--live-port 8765] [--compiled] [--max-restarts 3]
 
-Starts contact_sequence, lpg, ik, recorder and viz (``--sim`` adds the
-MuJoCo sim in closed loop, which then needs ``--scenario`` to place the
-robot) on the wall clock, prints one line starting with ``serve: ready for
+Starts contact_sequence, lpg, ik, recorder and viz on the wall clock
+(``--sim`` adds the MuJoCo sim in closed loop, which then needs
+``--scenario`` to place the robot, and every node but the recorder follows
+the sim's ``/clock``: the physics owns time), prints one line starting with ``serve: ready for
 plans`` once every node is up and the recorder is subscribed to every topic,
 then waits for plans on ``contact_plan`` until SIGINT or SIGTERM; it then
 stops every node within ``STOP_TIMEOUT_S``, upstream first (contact_sequence,
@@ -52,6 +53,8 @@ START_TIMEOUT_S = 180.0
 """Longest start of one node (the lpg compiles its OCP on a machine's first run) [s]."""
 DRAIN_TIMEOUT_S = 2.0
 """Longest wait, once the lpg has stopped, for the ik to answer its last reference [s]."""
+SIM_MIN_LEAD_S = 0.1
+"""With --sim, the smallest lead of the physics over the lpg's newest horizon [s] (2 periods above 20 Hz)."""
 READY_LINE = "serve: ready for plans"
 SOURCE = "serve"
 
@@ -108,7 +111,9 @@ def _say(text: str) -> None:
 def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
     """The suite's nodes in start order: the recorder first (it records
     everything), contact_sequence last (the scenario given at start is
-    admitted once every node can take it)."""
+    admitted once every node can take it), but for the sim, which starts
+    after it: its time runs once the latched sequence reached it, and every
+    other node has had the plan since before that."""
     python = [sys.executable, "-m"]
     control = ["--control", options.control] if options.control else []
     # with the sim, the physics owns time: every node but the recorder follows its /clock
@@ -125,14 +130,18 @@ def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
         NodeProcess("viz", python + ["centroidal_lpg.nodes.viz_node", "--robot", options.robot,
                                      "--scenario", options.scenario] + follow, "/robot_description"),
     ]
-    if options.sim:
-        # its time stays at 0 until the scenario's sequence: the plan is timed on the physics' clock
-        nodes.append(NodeProcess("sim", python + ["wb_ik.sim.node", "--robot", options.robot, "--scenario",
-                                                  options.scenario, "--wait-for-sequence", "--ros-args", "-r",
-                                                  "joint_states:=sim/joint_states"], "/centroidal_state_measured"))
     nodes.append(NodeProcess("contact_sequence", python + [
         "centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot, "--scenario", options.scenario,
         "--start-delay", "1.0", "--horizon", str(options.horizon)] + follow, "/contact_sequence"))
+    if options.sim:
+        # its time stays at 0 until the scenario's sequence (the plan is timed on the physics' clock), and
+        # never runs more than two lpg periods ahead of the lpg's newest horizon (a loaded machine slows the
+        # loop down instead of leaving the robot on a stale horizon)
+        lead = max(SIM_MIN_LEAD_S, 2.0 / options.rate)
+        nodes.append(NodeProcess("sim", python + ["wb_ik.sim.node", "--robot", options.robot, "--scenario",
+                                                  options.scenario, "--wait-for-sequence", "--planner-lead",
+                                                  str(lead), "--ros-args", "-r", "joint_states:=sim/joint_states"],
+                                 "/centroidal_state_measured"))
     return nodes
 
 

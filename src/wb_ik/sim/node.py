@@ -83,6 +83,17 @@ class SimNode(CountingNode):
             stand on its first placements and run [false]. For a suite that
             follows this node's ``/clock``: the plan is timed on the
             physics' clock and nothing moves before it.
+        planner_lead (float): Timer-driven, while a plan from the topic is
+            due, the physics waits rather than run more than this ahead of
+            the LPG's newest horizon of it (of the plan's start before its
+            first horizon) [s] [0: never waits]. The lead grows to twice the
+            horizons' spacing (a slower LPG rate). For a suite on this
+            ``/clock``: it then runs at the LPG's pace where that is slower
+            than the physics, and a slow solve never leaves the robot on a
+            stale horizon.
+        planner_wait (float): Longest wall time of one such wait; then the
+            physics runs on until the LPG's next horizon, with one WARN
+            ``planner_late`` [s] [5.0].
         world_frame (str): Frame of the outputs [world].
         keep_log (bool): Record every physics step in :attr:`log` (a
             :class:`RunLog`, for :func:`closed_loop.metrics`) [false: a
@@ -99,6 +110,8 @@ class SimNode(CountingNode):
         self.plan_source = str(self.declare_parameter("plan_source", "topic").value)
         use_timer = bool(self.declare_parameter("use_timer", True).value)
         self.wait_for_sequence = bool(self.declare_parameter("wait_for_sequence", False).value)
+        self.planner_lead = float(self.declare_parameter("planner_lead", 0.0).value)
+        self.planner_wait = float(self.declare_parameter("planner_wait", 5.0).value)
         self.world_frame = str(self.declare_parameter("world_frame", "world").value)
         keep_log = bool(self.declare_parameter("keep_log", False).value)
         if self.plan_source not in PLAN_SOURCES:
@@ -135,6 +148,10 @@ class SimNode(CountingNode):
         self._slow_reported_plan = 0  # the plan id whose run was reported slower than real time
         self._window: tuple[float, float] | None = None  # (wall [s], sim time [s]) at the window's start
         self._timer_driven = use_timer
+        self._horizon_s = 0.0  # stamp of the tracked plan's newest horizon [s]
+        self._horizon_gap_s = 0.0  # spacing of its last two horizons [s]
+        self._waiting_since: float | None = None  # wall time [s] at which the physics began to wait for the LPG
+        self._released_anchor: float | None = None  # the anchor whose wait ran out: run on until the next
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         self.create_subscription(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, self._on_trajectory, QOS_STREAM)
         self.create_subscription(WrenchStamped, TOPIC_PUSH, self._on_push, QOS_STREAM)
@@ -178,6 +195,7 @@ class SimNode(CountingNode):
             if self.plan is None or self.plan.sequence is not self.sequence:
                 self.plan, self.plan_start_s = PlanReference(self.robot, self.sequence, trajectory,
                                                              posture=self.q_posture), self.start_s
+                self._horizon_s = self.start_s + float(trajectory.times[0])
             else:
                 self.plan.replace_trajectory(trajectory)
         elif self.plan is not None and msg.plan_id == self.plan.sequence.plan_id:
@@ -185,6 +203,9 @@ class SimNode(CountingNode):
             self.plan.replace_trajectory(trajectory_from_msg(msg, self.plan_start_s, self.robot.mass))
         else:
             return
+        stamp = self.plan_start_s + float(self.plan.trajectory.times[0])
+        if stamp > self._horizon_s:
+            self._horizon_gap_s, self._horizon_s = stamp - self._horizon_s, stamp
         self.trajectories_received += 1
 
     def _on_push(self, msg: WrenchStamped) -> None:
@@ -210,6 +231,8 @@ class SimNode(CountingNode):
         if self.wait_for_sequence and self.sequence is None:
             self.publish_clock()  # the followers' clock exists, at 0, while nothing moves
             return self.simulator.measure()
+        if self._waits_for_planner():
+            return self.simulator.measure()
         steps = max(1, int(round(duration_s / self.simulator.timestep)))
         for _ in range(steps):
             measured = self.simulator.measure()
@@ -224,6 +247,38 @@ class SimNode(CountingNode):
         self.publish(measured)
         self._report(measured)
         return measured
+
+    def _planner_anchor(self) -> float | None:
+        """The time [s] the physics may lead by ``planner_lead``: the newest
+        horizon's of the running plan, or the start of a due plan with no
+        horizon yet; None when no plan from the LPG is due."""
+        if self.plan_source != "topic" or self.sequence is None:
+            return None
+        if (self.plan is None or self.plan.sequence is not self.sequence) and self.time_s >= self.start_s:
+            return self.start_s
+        if self.plan is not None and self.time_s - self.plan_start_s < self.plan.sequence.duration:
+            return self._horizon_s
+        return None
+
+    def _waits_for_planner(self) -> bool:
+        """True when the next physics period would lead the LPG by more than
+        ``planner_lead`` (and the wait has not run out)."""
+        anchor = self._planner_anchor() if self.planner_lead > 0 and self._timer_driven else None
+        # the LPG ticks at most one of its periods after its last horizon: twice that never deadlocks
+        lead = max(self.planner_lead, 2.0 * self._horizon_gap_s)
+        if anchor is None or anchor == self._released_anchor or self.time_s + self.publish_period <= anchor + lead + 1e-9:
+            self._waiting_since = None
+            return False
+        now = time.monotonic()
+        if self._waiting_since is None:
+            self._waiting_since = now
+        if now - self._waiting_since < self.planner_wait:
+            return True
+        self._released_anchor, self._waiting_since = anchor, None
+        self._status(SolverStatus.WARN, "planner_late",
+                     f"no LPG horizon newer than t = {anchor:.3f} s after {self.planner_wait:g} s of wall time "
+                     f"at t = {self.time_s:.3f} s: the physics runs on until the next one")
+        return False
 
     def _status(self, level: int, reason: str, text: str) -> None:
         """One ``lpg/status`` from this node about the tracked plan, and the same line in its log."""
@@ -262,7 +317,8 @@ class SimNode(CountingNode):
             self._slow_reported_plan = plan.sequence.plan_id
             self._status(SolverStatus.WARN, "slower_than_real_time",
                          f"physics at {factor:.2f} x real time over the last {wall_s:.1f} s: nodes on this "
-                         "/clock run as slow (the physics and the controller do not keep up with the wall clock)")
+                         "/clock run as slow (physics, controller and planner together do not keep up with the "
+                         "wall clock)")
 
     def _record(self, measured: MeasuredState, reference: WholeBodyReference, saturated: bool) -> None:
         log = self.log
@@ -349,11 +405,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--push-duration", type=float, default=0.1)
     parser.add_argument("--wait-for-sequence", action="store_true",
                         help="time stays at 0 until the first contact sequence (for nodes on this /clock)")
+    parser.add_argument("--planner-lead", type=float, default=0.0,
+                        help="longest lead of the physics over the LPG's newest horizon [s] (0: free-running)")
+    parser.add_argument("--planner-wait", type=float, default=5.0,
+                        help="longest wall time of one wait for the LPG [s]")
     args, ros_args = parser.parse_known_args(argv)
     return spin_node(SimNode, ros_args, {"robot": args.robot, "scenario": args.scenario, "plan_source": args.plan_source,
                                          "physics_rate": args.physics_rate, "publish_rate": args.publish_rate,
                                          "push_duration": args.push_duration,
-                                         "wait_for_sequence": args.wait_for_sequence})
+                                         "wait_for_sequence": args.wait_for_sequence,
+                                         "planner_lead": args.planner_lead, "planner_wait": args.planner_wait})
 
 
 if __name__ == "__main__":
