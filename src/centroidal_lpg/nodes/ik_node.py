@@ -8,18 +8,25 @@ and continues from its own state across a plan switch. Outputs, stamped with the
 reference's stamp and carrying its plan through ``header.frame_id`` of the
 world frame:
 
-* ``joint_states`` (sensor_msgs/JointState): actuated joints q, v;
+* ``joint_states`` (sensor_msgs/JointState): actuated joints q, v and the
+  torques tau [N m] of the inverse dynamics (``wb_ik.dynamics``: with contact
+  forces in the friction cones, the base rows of M a + h = S^T tau + J^T f met);
 * ``joint_trajectory`` (trajectory_msgs/JointTrajectory): one point with
-  q, v, a of the actuated joints at the reference time;
+  q, v, a and those torques (``effort``) of the actuated joints at the reference time;
 * ``ik/centroidal_state`` (lpg_msgs/CentroidalState): CoM, CoM velocity and
-  angular momentum of the IK's whole-body motion (Pinocchio), i.e. what the
-  robot would actually do; its distance to the reference is the tracking error
+  acceleration, angular momentum and its rate of the IK's whole-body motion
+  (Pinocchio), i.e. what the robot would actually do; its distance to the reference is the tracking error
   (also on ``ik/latest_state``, latched: where the robot is for a restarted lpg);
 * ``ik/base_pose`` (geometry_msgs/PoseStamped): the free-flyer pose.
 
 An IK step that fails reports an ERROR on ``lpg/status`` (source ``ik``) at
 once, and the IK holds its state (a failing streak is reported once a
-second after its first failure). While a plan runs, no reference for more
+second after its first failure). A step without dynamically feasible
+forces and torques (a torque over its limit, a friction cone, a contact
+that would have to pull) is published with the least-violating ones and
+reported as a WARN ``dynamics_infeasible`` naming the binding limit
+(``error_field`` ``<kind>:<joint or effector>``) at once, then at most once
+a second per limit. While a plan runs, no reference for more
 than 3 periods is reported once per outage (WARN ``stale_reference``).
 """
 
@@ -41,6 +48,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from wb_ik import IkError, IkSettings, WholeBodyIk
+from wb_ik.dynamics import DynamicsResult, InverseDynamics, contact_loads
 
 from ..contacts import ContactSequence
 from ..rate import RateMonitor
@@ -131,6 +139,7 @@ class IkNode(CountingNode):
         self._failing_since_s: float | None = None
         self._stale_reported_s = -float("inf")
         self._failure_reported_s = -float("inf")
+        self._infeasible_reported_s: dict[str, float] = {}  # binding limit -> when last reported
         self.steps = 0
         self.failures = 0
         self.com_errors: list[float] = []
@@ -142,6 +151,7 @@ class IkNode(CountingNode):
     def _set_robot(self, name: str) -> None:
         self.robot = load_robot(name)
         self.ik = WholeBodyIk(self.robot, self.settings)
+        self.dynamics = InverseDynamics(self.robot, self.ik.limits, self.settings.dynamics)
         model = self.robot.model
         # Joint 0 is the universe, 1 the free flyer; the rest are actuated, one DoF each.
         self.joint_names = [model.names[j] for j in range(2, model.njoints)]
@@ -255,25 +265,48 @@ class IkNode(CountingNode):
             self._failed(msg, time_s, f"IK step failed at plan time {reference.time:.3f} s: {why}")
             return
         self._failing_since_s = None
-        self._publish(msg, q, v, a, reference)
+        loads = contact_loads(self.robot, self.ik.schedule(self.sequence), reference.time, reference)
+        dynamics = self.dynamics.solve(q, v, a, loads)
+        if not dynamics.feasible:
+            self._infeasible(msg, time_s, reference.time, dynamics)
+        self._publish(msg, q, v, a, reference, dynamics)
+
+    def _infeasible(self, msg: CentroidalStateMsg, time_s: float, plan_time_s: float,
+                    dynamics: DynamicsResult) -> None:
+        """WARN that a step has no dynamically feasible forces and torques: at once, then at
+        most once a second per binding limit."""
+        limit = f"{dynamics.binding.kind}:{dynamics.binding.name}"
+        if time_s - self._infeasible_reported_s.get(limit, -float("inf")) < 1.0:
+            return
+        self._infeasible_reported_s[limit] = time_s
+        duration = self.sequence.duration if self.sequence is not None else 0.0
+        self.status_publisher.publish(status_msg(
+            SOURCE, time_s, SolverStatus.WARN, plan_id=msg.plan_id, active_plan_id=msg.plan_id,
+            plan_time=time_s - self.start_s, plan_duration=duration, error_reason="dynamics_infeasible",
+            error_field=limit, message=f"at plan time {plan_time_s:.3f} s: {dynamics.message}"))
 
     def _publish(self, reference_msg: CentroidalStateMsg, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                 reference: CentroidalState) -> None:
+                 reference: CentroidalState, dynamics: DynamicsResult) -> None:
         import pinocchio as pin
 
         header = reference_msg.header
-        joint_state = JointState(name=self.joint_names, position=q[7:].tolist(), velocity=v[6:].tolist())
+        effort = dynamics.tau.tolist()  # JointLimits order: the joints after the free flyer, as joint_names
+        joint_state = JointState(name=self.joint_names, position=q[7:].tolist(), velocity=v[6:].tolist(),
+                                 effort=effort)
         joint_state.header = header
         self.joint_state_publisher.publish(joint_state)
         trajectory = JointTrajectory(joint_names=self.joint_names, points=[JointTrajectoryPoint(
-            positions=q[7:].tolist(), velocities=v[6:].tolist(), accelerations=a[6:].tolist())])
+            positions=q[7:].tolist(), velocities=v[6:].tolist(), accelerations=a[6:].tolist(), effort=effort)])
         trajectory.header = header
         self.joint_trajectory_publisher.publish(trajectory)
         model, data = self.robot.model, self.robot.data
-        com = pin.centerOfMass(model, data, q, v)
-        momentum = pin.computeCentroidalMomentum(model, data, q, v)
-        state = CentroidalState(reference.time, com.copy(), data.vcom[0].copy(), np.zeros(3),
-                                np.asarray(momentum.angular).copy(), np.zeros(3))
+        # h_G and its rate for (q, v, a), with the CoM: dh_G = (m c'', dL/dt)
+        pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
+        com = data.com[0].copy()
+        mass = self.robot.mass
+        state = CentroidalState(reference.time, com, np.asarray(data.hg.linear) / mass,
+                                np.asarray(data.dhg.linear) / mass, np.asarray(data.hg.angular).copy(),
+                                np.asarray(data.dhg.angular).copy())
         out = state_to_msg(state, self.start_s, reference_msg.plan_id, self.world_frame, {})
         self.state_publisher.publish(out)
         self.latest_publisher.publish(out)
