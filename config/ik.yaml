@@ -15,7 +15,10 @@ com:                         # PD on c, dc/dt plus the reference d2c/dt2
   kd: 40.0
 angular_momentum:            # L_c through the centroidal momentum matrix: dL = A_g,ang a + (dA_g v)_ang
   weight: 0.0                # off: plans carry L no arm motion produces (CWC: 40-110 kg m^2/s on
-                             # debris); at 0.02 it cost CoM tracking (Table II: 2 of 1309 failures)
+                             # debris); at 0.02 it cost CoM tracking (Table II: 2 of 1309 failures).
+                             # LPG plans (issue 19), weight 0 -> 0.05 (kd 2): L RMS error flat 3.23 -> 2.52,
+                             # exp1 4.27 -> 2.98, exp2 3.24 -> 2.97, exp3 5.17 -> 5.11 kg m^2/s; CoM RMS
+                             # <= 1.2 mm; but arm torques: exp2 1.93 -> 6.70 x the limit (docs/ik.md)
   kd: 10.0                   # [1/s] on L_ref - L (L is already a velocity)
 trunk:                       # base level, facing the mean heading (yaw) of the effectors' targets
   weight: 10.0
@@ -55,6 +58,15 @@ feasibility:                 # thresholds of the whole-body feasibility report
   contact_drift_max: 0.001   # [m]
   touchdown_error_max: 0.005 # [m] between the planned and the reached placement
   torque_ratio_max: 1.0      # |tau| / effort limit
+dynamics:                    # inverse dynamics per step (wb_ik/dynamics.py): contact forces near the
+  friction_facets: 8         # plan's in pyramids inscribed in the cones (plan's mu), torques within the
+  force_regularization: 1.0e-4  # effort limits, base rows of M a + h = S^T tau + J^T f met
+  slack_weight: 1.0e4        # on base-row and torque-limit slacks; >= 1e6 stalled ProxQP (1e3-1e5 iterations)
+  tolerance: 0.05            # [N, N m] slacks below it: feasible (base rows then exact to 1e-12 by a
+                             # least-norm force correction); above: infeasible, binding limit named
+  eps_abs: 1.0e-8
+  eps_rel: 1.0e-10
+  max_iter: 100              # outer and inner ProxQP iterations
 # The Solo-12 URDF in example-robot-data carries placeholder limits (1000 N m, 1000 rad/s);
 # the ODRI actuator modules give 2.7 N m peak torque (Grimminger et al., RA-L 2020).
 robots:

@@ -373,3 +373,28 @@ def test_consistent_contact_forces_leave_no_wrench_on_the_free_flyer(robot_name)
             skew = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
             expected -= (jacobian[:3] - skew @ jacobian[3:]).T @ force
     np.testing.assert_allclose(tau[6:], expected[6:], atol=1e-8)
+
+
+def test_angular_momentum_tracking_reduces_the_whole_body_momentum_error():
+    """On TALOS's flat walk (quasi-static reference, L = 0) the swinging legs make
+    L; the angular-momentum task (weight 0.05, kd 2) takes part of it back."""
+    from wb_ik.motions import talos_flat_walk
+    from wb_ik.reference import quasi_static_reference
+
+    robot = load_robot("talos")
+    sequence = talos_flat_walk()
+    reference = quasi_static_reference(robot, sequence)
+    shipped = IkSettings.from_yaml()
+    errors = {}
+    for weight in (0.0, 0.05):
+        settings = dataclasses.replace(shipped, angular_momentum=dataclasses.replace(
+            shipped.angular_momentum, weight=weight, kd=2.0))
+        result = WholeBodyIk(robot, settings).track(sequence, reference, 0.01)
+        data = robot.model.createData()
+        momentum = np.array([np.asarray(pin.computeCentroidalMomentum(robot.model, data, q, v).angular)
+                             for q, v in zip(result.q, result.v)])
+        planned = np.array([reference.state_at(float(t)).angular_momentum for t in result.times])
+        errors[weight] = float(np.sqrt(np.mean(np.sum((momentum - planned) ** 2, axis=1))))
+        assert result.report.com_rms_m <= 0.01
+    print(f"whole-body L RMS error [kg m^2/s]: {errors}")
+    assert errors[0.05] < 0.8 * errors[0.0], errors
