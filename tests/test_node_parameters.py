@@ -17,7 +17,7 @@ import yaml
 
 from pipeline_fixtures import domain_id_for, rclpy
 
-from centroidal_lpg.nodes.parameters import IK_GAINS, lpg_specs
+from centroidal_lpg.nodes.parameters import IK_GAINS, contact_sequence_specs, lpg_specs
 from centroidal_lpg.ocp import OcpSettings
 
 pytestmark = pytest.mark.ros
@@ -207,7 +207,8 @@ def test_the_docs_table_every_parameter():
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "ros_pipeline.md").read_text()
     table = text[text.index("## Parameters"):text.index("## Publishing a plan by hand")]
-    specs = lpg_specs(OcpSettings.from_yaml()) + ik_node_specs() + ik_gain_specs(IkSettings.from_yaml())
+    specs = lpg_specs(OcpSettings.from_yaml()) + ik_node_specs() + ik_gain_specs(IkSettings.from_yaml()) \
+        + contact_sequence_specs(OcpSettings.from_yaml())
     assert [spec.name for spec in specs if f"`{spec.name}`" not in table] == []
 
 
@@ -217,6 +218,42 @@ def test_lpg_command_line_flags_override_only_what_they_name():
     # an argparse default would override a --params-file value (rclpy: overrides win)
     assert parse_args(["--ros-args", "--params-file", "f.yaml"]) == ({}, ["--ros-args", "--params-file", "f.yaml"])
     assert parse_args(["--rate", "50", "--closed-loop"])[0] == {"rate": 50.0, "closed_loop": True}
+
+
+def test_contact_sequence_follows_the_lpg_horizon_and_control_and_applies_its_start_delay(lpg, context):
+    """Admission checks a plan against the OCP that will run it: the lpg's horizon and control, read at
+    start and followed on /parameter_events; its own start_delay applies to the next plan."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from centroidal_lpg.nodes.contact_sequence_node import ContactSequenceNode
+
+    lpg.set_parameters([Parameter("horizon", value=1.0), Parameter("control", value="wrench")])
+    node = ContactSequenceNode(context=context, parameter_overrides=[Parameter("horizon", value=2.0)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        wait_for(lambda: node.horizon == 1.0, "the lpg's horizon, read at start")
+        intervals = node.intervals
+        assert lpg.set_parameters([Parameter("horizon", value=1.5)])[0].successful
+        wait_for(lambda: node.horizon == 1.5, "the lpg's new horizon, from /parameter_events")
+        assert node.get_parameter("horizon").value == 1.5 and node.intervals > intervals
+        assert lpg.set_parameters([Parameter("control", value="forces")])[0].successful
+        wait_for(lambda: node.control == "forces" and node.cone_check is None, "the lpg's control")
+        assert node.set_parameters([Parameter("start_delay", value=0.5)])[0].successful
+        assert node.start_delay == 0.5
+        refused = node.set_parameters([Parameter("start_delay", value=-1.0)])[0]
+        assert not refused.successful and "start_delay" in refused.reason and node.start_delay == 0.5
+        # a refused lpg value never reaches it (the lpg refuses it first)
+        assert not lpg.set_parameters([Parameter("horizon", value=0.0)])[0].successful
+        time.sleep(0.5)
+        assert node.horizon == 1.5
+    finally:
+        lpg.set_parameters([Parameter("horizon", value=1.0), Parameter("control", value="wrench")])
+        executor.shutdown()
+        node.destroy_node()
 
 
 # --------------------------------------------------------------------- ik

@@ -39,7 +39,11 @@ import sys
 import threading
 import traceback
 
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_parameter_events
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message
 from lpg_msgs.msg import ContactPlan, SolverStatus
@@ -50,10 +54,12 @@ from ..contacts import ContactSequence
 from ..exceptions import ConfigError, PlanError
 from ..mpc import horizon_intervals
 from ..ocp import OcpSettings
+from ..ocp.settings import CONTROLS
 from ..robot import load_robot_config
 from ..scenario import scenario_data, sequence_from_dict
 from .common import (CountingNode, QOS_LATCHED, QOS_PLAN, QOS_STREAM, TOPIC_PLAN, TOPIC_PLAN_RECEIVED,
                      TOPIC_SEQUENCE, TOPIC_STATUS, now_s, plan_error_status, status_msg)
+from .parameters import contact_sequence_specs, declare, refusal
 from .conversions import check_plan_bounds, plan_from_msg, sequence_to_msg, time_from_msg
 
 SOURCE = "contact_sequence"
@@ -61,6 +67,8 @@ BATCH_PERIOD_S = 0.02
 """How often queued plans are admitted [s] (steady clock, sim time or not)."""
 RESUME_TOLERANCE_S = 1e-3
 """A running plan whose start, as the lpg reports it, is later by more has been resumed [s]."""
+FOLLOWED = ("horizon", "control")
+"""The lpg's parameters that admission depends on."""
 BATCH_SIZE = 64
 """Most plans admitted in one batch: the subscription keeps being served in a flood."""
 
@@ -68,29 +76,28 @@ BATCH_SIZE = 64
 class ContactSequenceNode(CountingNode):
     """Admits contact plans and publishes them as timed sequences.
 
-    Parameters (ROS):
-        robot (str): The robot the suite runs [talos]; a plan naming another is refused.
-        scenario (str): Scenario name or YAML path admitted at start ('' = none).
-        world_frame (str): ``header.frame_id`` of the sequences [world].
-        start_delay (float): Time between admitting a plan and its start [s]
-            (0; separate processes use ~1 s so that every node has the plan
-            before it starts).
-        horizon (float): The lpg's receding horizon [s], for the check of
-            contact switches per window.
+    Parameters (ROS, declared with descriptions and ranges by
+    :func:`.parameters.contact_sequence_specs`, validated on set): robot,
+    scenario, world_frame and lpg_node (read-only); start_delay [s];
+    horizon [s] and control, which follow the lpg node's parameters (read
+    from its parameter service at start, then from ``/parameter_events``)
+    so that admission checks a plan against the OCP that will run it.
     """
 
     def __init__(self, **node_options) -> None:
         super().__init__("contact_sequence", **node_options)
-        self.robot_name = str(self.declare_parameter("robot", "talos").value)
-        self.world_frame = str(self.declare_parameter("world_frame", "world").value)
-        scenario = str(self.declare_parameter("scenario", "").value)
-        self.start_delay = float(self.declare_parameter("start_delay", 0.0).value)
-        self.horizon = float(self.declare_parameter("horizon", 2.0).value)
+        self.settings = OcpSettings.from_yaml()
+        self._specs = contact_sequence_specs(self.settings)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        values = declare(self, self._specs)
+        self.robot_name, self.world_frame = str(values["robot"]), str(values["world_frame"])
+        self.lpg_node = str(values["lpg_node"])
+        scenario = str(values["scenario"])
         self.robot = load_robot_config(self.robot_name)
-        settings = OcpSettings.from_yaml()
-        self.intervals = horizon_intervals(settings, self.horizon)
         self.limits = AdmissionLimits()
-        self.cone_check = ConeCheck(self.robot, settings.cwc_alpha) if settings.control == "wrench" else None
+        self._apply(values)
+        self.add_post_set_parameters_callback(
+            lambda parameters: self._apply({parameter.name: parameter.value for parameter in parameters}))
         self.sequence_publisher = self.create_publisher(ContactSequenceMsg, TOPIC_SEQUENCE, QOS_LATCHED)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.received_publisher = self.create_publisher(ContactPlan, TOPIC_PLAN_RECEIVED, QOS_PLAN)
@@ -102,6 +109,10 @@ class ContactSequenceNode(CountingNode):
         self.create_timer(BATCH_PERIOD_S, self.admit_queued, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # the lpg decides when a plan runs: a plan it resumed after an outage runs later than it was sent
         self.create_subscription(SolverStatus, TOPIC_STATUS, self._on_status, QOS_STREAM)
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        self._lpg_parameters = AsyncParameterClient(self, self.lpg_node)
+        self._lpg_query = self.create_timer(1.0, self._query_lpg)
         self.running: RunningPlan | None = None
         self.accepted = 0
         self.rejected: list[PlanError] = []
@@ -110,6 +121,49 @@ class ContactSequenceNode(CountingNode):
         self._next_id = 1
         if scenario:
             self.submit_scenario(scenario)
+
+    # --- parameters ------------------------------------------------------------
+
+    def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        reason = refusal(self._specs, {parameter.name: parameter.value for parameter in parameters})
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _apply(self, values: dict) -> None:
+        """Take set values (validated) into use: they hold from the next plan admitted."""
+        if "start_delay" in values:
+            self.start_delay = float(values["start_delay"])
+        if "horizon" in values:
+            self.horizon = float(values["horizon"])
+            self.intervals = horizon_intervals(self.settings, self.horizon)
+        if "control" in values:
+            self.control = str(values["control"])
+            self.cone_check = ConeCheck(self.robot, self.settings.cwc_alpha) if self.control == "wrench" else None
+
+    def _follow_lpg(self, values: dict) -> None:
+        changes = [Parameter(name, value=value) for name, value in values.items()
+                   if name in FOLLOWED and value != self.get_parameter(name).value]
+        for result, change in zip(self.set_parameters(changes), changes):
+            if not result.successful:  # the lpg refuses what this node refuses: a mismatch of versions
+                self.get_logger().warning(f"cannot follow {self.lpg_node}'s {change.name}: {result.reason}")
+
+    def _query_lpg(self) -> None:
+        """At start, the lpg's current values (it may run a params file this node did not get)."""
+        if not self._lpg_parameters.services_are_ready():
+            return
+        self._lpg_query.cancel()
+        future = self._lpg_parameters.get_parameters(list(FOLLOWED))
+
+        def done(future) -> None:
+            response = future.result()
+            if response is not None and len(response.values) == len(FOLLOWED):
+                self._follow_lpg({name: parameter_value_to_python(value)
+                                  for name, value in zip(FOLLOWED, response.values)})
+        future.add_done_callback(done)
+
+    def _on_parameter_event(self, msg: ParameterEvent) -> None:
+        if msg.node == self.lpg_node:
+            self._follow_lpg({parameter.name: parameter_value_to_python(parameter.value)
+                              for parameter in [*msg.new_parameters, *msg.changed_parameters]})
 
     @property
     def active(self) -> ContactSequence | None:
@@ -245,14 +299,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run the node alone: ``python -m centroidal_lpg.nodes.contact_sequence_node``."""
     from .process import spin_node
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default="talos")
-    parser.add_argument("--scenario", default="")
-    parser.add_argument("--start-delay", type=float, default=0.0, help="[s]")
-    parser.add_argument("--horizon", type=float, default=2.0, help="the lpg's horizon [s]")
+    from .process import given
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
+                                            "or its value in a --ros-args --params-file FILE.")
+    parser.add_argument("--robot")
+    parser.add_argument("--scenario")
+    parser.add_argument("--start-delay", type=float, help="[s]")
+    parser.add_argument("--horizon", type=float, help="the lpg's horizon [s] (then followed)")
+    parser.add_argument("--control", choices=CONTROLS, help="the lpg's control (then followed)")
     args, ros_args = parser.parse_known_args(argv)
-    return spin_node(ContactSequenceNode, ros_args, {"robot": args.robot, "scenario": args.scenario,
-                                                     "start_delay": args.start_delay, "horizon": args.horizon})
+    return spin_node(ContactSequenceNode, ros_args, given(args))
 
 
 if __name__ == "__main__":

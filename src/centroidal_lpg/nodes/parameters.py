@@ -110,6 +110,27 @@ def lpg_specs(settings: OcpSettings) -> list[ParameterSpec]:
     return specs
 
 
+def contact_sequence_specs(settings: OcpSettings) -> list[ParameterSpec]:
+    """The contact_sequence node's parameters; ``horizon`` and ``control``
+    mirror the lpg's (the node follows the lpg's values, see the node)."""
+    plan = "next plan admitted"
+    return [
+        ParameterSpec("robot", "talos", "The robot the suite runs; a plan naming another is refused",
+                      read_only=True),
+        ParameterSpec("scenario", "", "Scenario name or YAML path admitted at start ('': none)", read_only=True),
+        ParameterSpec("world_frame", "world", "header.frame_id of the sequences, and the only frame plans may "
+                      "name", read_only=True),
+        ParameterSpec("start_delay", 0.0, "Time from admitting a plan to its start (separate processes: about "
+                      "1 s, so that every node has the plan before it starts)", "s", plan, 0.0, 60.0),
+        ParameterSpec("horizon", 2.0, "The lpg's receding horizon, for the check of contact switches per "
+                      "window (follows the lpg's parameter)", "s", plan, 0.0, 10.0, open_low=True),
+        ParameterSpec("control", settings.control, "The lpg's OCP control, for the centroidal cone check of "
+                      "wrench plans (follows the lpg's parameter)", "", plan, choices=CONTROLS),
+        ParameterSpec("lpg_node", "/lpg", "The lpg node whose horizon and control this node follows",
+                      read_only=True),
+    ]
+
+
 IK_STEP = "next IK step"
 
 
