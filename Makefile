@@ -41,12 +41,17 @@ $(MSGS_STAMP): $(STAMP) $(shell find ros2_ws/src -type f 2>/dev/null)
 	  { tail -40 ../$(VENV)/colcon.log; exit 1; }
 	touch $@
 
+# Each demo ends with the bag's physics verifier (docs/ros_pipeline.md, "Verifying a bag"): the
+# demo fails when a bound of config/check.yaml is broken.
+DEMO_BAG := bags/$(SCENARIO)_$(shell date -u +%Y%m%dT%H%M%S)
 demo: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(if $(SIM),$(SIM_RATE),$(DEMO_RATE)) --compiled $(if $(SIM),--sim,)
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(if $(SIM),$(SIM_RATE),$(DEMO_RATE)) --compiled $(if $(SIM),--sim,) --bag $(DEMO_BAG) && \
+	  python -m centroidal_lpg.bag check $(DEMO_BAG)
 
 # The same run with TALOS simulated in MuJoCo, closed loop: `make demo-sim` or `make demo SIM=1`.
 demo-sim: setup
-	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(SIM_RATE) --compiled --sim
+	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --rate $(SIM_RATE) --compiled --sim --bag $(DEMO_BAG) && \
+	  python -m centroidal_lpg.bag check $(DEMO_BAG)
 
 # The same run with one OS process per node (wall clock).
 demo-processes: setup
