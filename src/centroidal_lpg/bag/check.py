@@ -796,24 +796,22 @@ def _references_by_stamp(bag: BagData) -> dict[int, Any]:
     return {_stamp_ns(m.header): m for m in bag.of(TOPIC_REFERENCE)}
 
 
-@check("ik_com")
-def check_ik_com(bag: BagData, bounds: Bounds) -> CheckResult:
-    """|pin.centerOfMass(q) - reference CoM| at equal stamps [m]."""
+def ik_com_errors(bag: BagData) -> tuple[list[tuple[float, float]], str]:
+    """(stamp [s], |pin.centerOfMass(q) - reference CoM| [m]) at the stamps
+    that have joint_states, ik/base_pose and a reference; and why there are none."""
     import pinocchio as pin
 
     references = _references_by_stamp(bag)
-    out = Collector("ik_com", "m", bounds.ik_com)
     if not references:
-        out.note = f"needs {TOPIC_REFERENCE}"
-        return out.result()
+        return [], f"needs {TOPIC_REFERENCE}"
     joints = {_stamp_ns(m.header): m for m in bag.of(TOPIC_JOINT_STATES)}
     poses = {_stamp_ns(m.header): m.pose for m in bag.of(TOPIC_BASE_POSE)}
     stamps = sorted(set(joints) & set(poses) & set(references))
     if not stamps:
-        out.note = f"needs {TOPIC_JOINT_STATES}, {TOPIC_BASE_POSE} and {TOPIC_REFERENCE} at equal stamps"
-        return out.result()
+        return [], f"needs {TOPIC_JOINT_STATES}, {TOPIC_BASE_POSE} and {TOPIC_REFERENCE} at equal stamps"
     model = bag.model
     data = model.createData()
+    errors = []
     for stamp in stamps:
         pose, msg = poses[stamp], joints[stamp]
         q = pin.neutral(model)
@@ -821,7 +819,44 @@ def check_ik_com(bag: BagData, bounds: Bounds) -> CheckResult:
                  pose.orientation.z, pose.orientation.w]
         q[_joint_indices(model, list(msg.name))[0]] = msg.position
         com = pin.centerOfMass(model, data, q)
-        out.add(float(np.linalg.norm(com - _xyz(references[stamp].com))), stamp * 1e-9, TOPIC_JOINT_STATES)
+        errors.append((stamp * 1e-9, float(np.linalg.norm(com - _xyz(references[stamp].com)))))
+    return errors, ""
+
+
+def ik_angular_momentum_bound(bag: BagData, bounds: Bounds) -> tuple[float, float]:
+    """(bound [kg m^2/s], max |L_ref| [kg m^2/s]): max(relative x max |L_ref|, absolute)."""
+    peak = max((np.linalg.norm(_xyz(m.angular_momentum)) for m in bag.of(TOPIC_REFERENCE)), default=0.0)
+    return max(bounds.ik_angular_momentum_relative * peak, bounds.ik_angular_momentum_absolute), float(peak)
+
+
+def ik_angular_momentum_errors(bag: BagData) -> tuple[list[tuple[float, float]], str]:
+    """(stamp [s], |L of pin.computeCentroidalMomentum(q, v) - reference L|
+    [kg m^2/s]) at the :func:`body_samples` stamps that have a reference; and
+    why there are none."""
+    import pinocchio as pin
+
+    references = _references_by_stamp(bag)
+    samples, why = body_samples(bag) if references else ([], f"needs {TOPIC_REFERENCE}")
+    errors = []
+    if samples:
+        data = bag.model.createData()
+    for sample in samples:
+        reference = references.get(round(sample.time_s * 1e9))
+        if reference is None:
+            continue
+        momentum = pin.computeCentroidalMomentum(bag.model, data, sample.q, sample.v)
+        errors.append((sample.time_s, float(np.linalg.norm(np.asarray(momentum.angular)
+                                                           - _xyz(reference.angular_momentum)))))
+    return errors, why
+
+
+@check("ik_com")
+def check_ik_com(bag: BagData, bounds: Bounds) -> CheckResult:
+    """|pin.centerOfMass(q) - reference CoM| at equal stamps [m]."""
+    out = Collector("ik_com", "m", bounds.ik_com)
+    errors, out.note = ik_com_errors(bag)
+    for time_s, error in errors:
+        out.add(error, time_s, TOPIC_JOINT_STATES)
     return out.result()
 
 
@@ -829,23 +864,12 @@ def check_ik_com(bag: BagData, bounds: Bounds) -> CheckResult:
 def check_ik_angular_momentum(bag: BagData, bounds: Bounds) -> CheckResult:
     """|L of pin.computeCentroidalMomentum(q, v) - reference L| [kg m^2/s];
     bound max(relative x max |L_ref|, absolute)."""
-    import pinocchio as pin
-
-    references = _references_by_stamp(bag)
-    peak = max((np.linalg.norm(_xyz(m.angular_momentum)) for m in references.values()), default=0.0)
-    bound = max(bounds.ik_angular_momentum_relative * peak, bounds.ik_angular_momentum_absolute)
+    bound, peak = ik_angular_momentum_bound(bag, bounds)
     out = Collector("ik_angular_momentum", "kg m^2/s", bound, note=f"max |L_ref| = {peak:.3g} kg m^2/s")
-    samples, why = body_samples(bag) if references else ([], f"needs {TOPIC_REFERENCE}")
+    errors, why = ik_angular_momentum_errors(bag)
     out.note = why or out.note
-    if samples:
-        data = bag.model.createData()
-    for sample in samples:
-        if round(sample.time_s * 1e9) not in references:
-            continue
-        momentum = pin.computeCentroidalMomentum(bag.model, data, sample.q, sample.v)
-        reference = references[round(sample.time_s * 1e9)]
-        out.add(float(np.linalg.norm(np.asarray(momentum.angular) - _xyz(reference.angular_momentum))),
-                sample.time_s, TOPIC_JOINT_STATES)
+    for time_s, error in errors:
+        out.add(error, time_s, TOPIC_JOINT_STATES)
     return out.result()
 
 
