@@ -227,11 +227,14 @@ class SimNode(CountingNode):
 
     def advance(self, duration_s: float) -> MeasuredState:
         """Simulate ``duration_s`` [s] (whole physics steps), then publish
-        (with ``wait_for_sequence`` and no sequence yet: only ``/clock``)."""
+        (with ``wait_for_sequence`` and no sequence yet, or while waiting for
+        the LPG: only ``/clock``)."""
         if self.wait_for_sequence and self.sequence is None:
             self.publish_clock()  # the followers' clock exists, at 0, while nothing moves
             return self.simulator.measure()
         if self._waits_for_planner():
+            # /clock is best effort: a follower that missed the last one (a starved lpg) gets it again
+            self.publish_clock()
             return self.simulator.measure()
         steps = max(1, int(round(duration_s / self.simulator.timestep)))
         for _ in range(steps):
@@ -282,7 +285,10 @@ class SimNode(CountingNode):
 
     def _status(self, level: int, reason: str, text: str) -> None:
         """One ``lpg/status`` from this node about the tracked plan, and the same line in its log."""
-        (self.get_logger().error if level == SolverStatus.ERROR else self.get_logger().warning)(text)
+        if level == SolverStatus.ERROR:  # one severity per call site: rclpy refuses a change
+            self.get_logger().error(text)
+        else:
+            self.get_logger().warning(text)
         plan_id = self.plan.sequence.plan_id if self.plan is not None else 0
         fields = {}
         if self.plan is not None:
