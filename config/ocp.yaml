@@ -26,6 +26,8 @@ quadrature_nodes: 3
 duration_bounds: null            # [low, high] x nominal: phase durations optimised (offline only)
 keep_total_duration: false
 landing_ramp_s: 0.1              # a landing contact's force ramps in from 0 over this time [s]
+# plans a robot can follow (docs/ocp.md)
+friction_margin: 0.1             # every cone uses mu_eff = (1 - margin) mu of the plan's mu
 # solver
 solver: fatrop                   # `ipopt`
 max_iterations: 200

@@ -139,6 +139,8 @@ def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipop
     """OcpSettings of a formulation (FWC, CWC or LWC); ``weights`` are OcpSettings' ``weight_*``."""
     from ..ocp import OcpSettings
 
+    # Table II as measured: the full friction cones (the paper's, and the stored records')
+    weights = {"friction_margin": 0.0, **weights}
     if name == "FWC":
         return OcpSettings(control="forces", tolerance=tolerance, solver=solver, **weights)
     if name == "CWC":

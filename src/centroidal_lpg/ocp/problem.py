@@ -592,7 +592,7 @@ class CentroidalOcp:
                 points.append(patch.position_world + patch.rotation_world @ point_local)
                 normals.append(patch.normal_world)
                 mus.append(patch.friction_coefficient)
-        return np.array(points), np.array(normals), np.array(mus)
+        return np.array(points), np.array(normals), self.settings.effective_friction(np.array(mus))
 
     @staticmethod
     def reference_point(phase: ContactPhase) -> np.ndarray:
@@ -715,7 +715,7 @@ class CentroidalOcp:
                 points = patch.position_world + slot.points_local @ np.asarray(patch.rotation_world).T
                 P_node[3 * point:3 * (point + n_points), k] = (points - reference).reshape(-1)
                 P_node[base:base + 3, k] = patch.normal_world
-                P_node[base + 3, k] = patch.friction_coefficient
+                P_node[base + 3, k] = self.settings.effective_friction(patch.friction_coefficient)
                 P_node[base + 4, k] = 1.0
                 ubg[cone_rows] = INF
             else:
@@ -1143,8 +1143,8 @@ class CentroidalOcp:
             patches = {name: phases[-1].contact(name) or phases[0].contact(name) for name in points}
             stacked = np.vstack(list(points.values()))
             normals = np.vstack([np.tile(patches[name].normal_world, (len(pts), 1)) for name, pts in points.items()])
-            mus = np.concatenate([np.full(len(pts), patches[name].friction_coefficient)
-                                  for name, pts in points.items()])
+            mus = self.settings.effective_friction(np.concatenate(
+                [np.full(len(pts), patches[name].friction_coefficient) for name, pts in points.items()]))
             # about the points' centroid, not the window's reference: one cone for every window
             cone_key = stacked.tobytes() + normals.tobytes() + mus.tobytes()
             if cone_key not in self._exact_cones:

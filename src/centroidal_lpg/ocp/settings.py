@@ -6,6 +6,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..exceptions import ConfigError
@@ -114,6 +115,15 @@ class OcpSettings:
         keep_total_duration: With ``duration_bounds``, keep the sum of the
             phase durations at its nominal value, so the solver only
             redistributes time among the phases.
+        friction_margin: Fraction [-] of every contact's friction the plan
+            leaves unused: every cone the OCP builds (point-force cones, the
+            quadratic CWC, the LWC, the exact cones of the force distribution
+            and of the alpha tuning) uses mu_eff = (1 - margin) mu
+            (``effective_friction``), so no planned force needs more than
+            1 - margin of the friction the plan declares. 0.1 by default: the
+            robot's force tracking and the contacts' real mu both err, and at
+            0 the planned forces sat on the cone's edge (|f_t| / (mu f_n) =
+            1.000 on every scenario).
         landing_ramp_s: Time [s] over which a landing contact's force ramps
             in from 0 at its touch-down (the OCP module docstring: at a node
             tau [s] after the touch-down it carries at most rho = tau /
@@ -150,6 +160,7 @@ class OcpSettings:
     duration_bounds: tuple[float, float] | None = None
     keep_total_duration: bool = False
     landing_ramp_s: float = 0.1
+    friction_margin: float = 0.1
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -183,6 +194,8 @@ class OcpSettings:
                 raise ConfigError("OcpSettings", weight.name, f"{value!r} is not a finite weight >= 0")
         if not 0.0 <= self.landing_ramp_s < float("inf"):
             raise ConfigError("OcpSettings", "landing_ramp_s", f"{self.landing_ramp_s!r} is not a finite time >= 0")
+        if not (_is_number(self.friction_margin) and 0.0 <= self.friction_margin < 1.0):
+            raise ConfigError("OcpSettings", "friction_margin", f"{self.friction_margin!r} is not in [0, 1)")
         if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
@@ -201,6 +214,11 @@ class OcpSettings:
         if self.barrier_init is not None:
             return self.barrier_init
         return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
+
+    def effective_friction(self, mu: float | np.ndarray) -> float | np.ndarray:
+        """mu_eff = (1 - ``friction_margin``) mu [-]: the friction of every
+        cone the OCP builds from a contact's declared ``mu``."""
+        return (1.0 - self.friction_margin) * mu
 
     @classmethod
     def from_yaml(cls, path: Path | str = DEFAULT_PATH, **overrides: Any) -> "OcpSettings":
