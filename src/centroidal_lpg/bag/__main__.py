@@ -2,8 +2,10 @@
 
 * ``info``: topics, counts, rates, QoS, plus the run summary (solve times,
   CoM tracking, plan ids);
-* ``plot``: PNGs (CoM path, solve-time histogram, contact forces against
-  friction limits, joint trajectories) into ``<bag>/plots/`` or ``--out``;
+* ``plot``: PNGs (:mod:`.plots`: CoM path, solve-time histogram, effector
+  forces beside friction use, IK tracking errors, torque ratios, joint
+  positions; plan switches marked, idle time trimmed) into ``<bag>/plots/``
+  or ``--out``, and prints their paths;
 * ``replay``: republishes the bag with its recorded timing and QoS
   (``--rate`` speed factor, ``--topics`` subset);
 * ``check``: THE verifier of a run (:mod:`.check`, bounds in
