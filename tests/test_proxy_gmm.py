@@ -107,3 +107,17 @@ def test_invalid_parameters_raise_with_component():
     assert error.value.component == 1
     with pytest.raises(InvalidMixtureError):
         GaussianMixture(np.array([0.7, 0.7]), np.zeros((2, 3)), np.array([np.eye(3)] * 2))
+
+
+def test_mode_is_the_highest_point_of_a_grid():
+    """Mean shift from every component mean finds the global maximum of an
+    overlapping two-component mixture (not the heavier component's mean)."""
+    gmm = GaussianMixture(np.array([0.6, 0.4]), np.array([[0.0, 0.0], [0.3, 0.1]]),
+                          np.array([[[0.04, 0.0], [0.0, 0.04]], [[0.002, 0.0], [0.0, 0.002]]]))
+    axes = np.arange(-0.5, 0.8, 1e-3)
+    grid = np.stack(np.meshgrid(axes, axes, indexing="ij"), axis=-1)
+    values = gmm.logpdf(grid)
+    expected = grid[np.unravel_index(np.argmax(values), values.shape)]
+    np.testing.assert_allclose(gmm.mode(), expected, atol=1e-3)
+    assert np.linalg.norm(gmm.mode() - gmm.means[1]) < 0.05  # the narrow component's peak wins
+    np.testing.assert_allclose(gmm.mean(), [0.12, 0.04])

@@ -1,8 +1,13 @@
 # How config/proxies/<robot>.yaml are learnt (python -m proxy_learning learn).
-# Sampling is uniform in each joint's range: the URDF limits, clipped to
-# [-joint_range_clip, +joint_range_clip] [rad] (Solo-12's URDF says ±10 rad,
-# i.e. "unlimited"). The base stands upright (identity orientation), so the
-# world vertical is the base z axis.
+# Joints: each actuated joint is drawn from a Gaussian centred on the robot's
+# reference posture (SRDF half_sitting / standing) with a standard deviation of
+# spread_rad, truncated to the joint's range: the URDF limits clipped to
+# [-range_clip_rad, +range_clip_rad] (Solo-12's URDF says ±10 rad, i.e.
+# "unlimited"). `distribution: uniform` draws uniformly in the range instead
+# (the paper's measure; it puts the CoM
+# 15 cm behind TALOS' sole because bent legs dominate it: docs/proxy.md).
+# The base stands upright (identity orientation), so the world vertical is the
+# base z axis.
 #
 # Per effector, a configuration is kept when (1) its contact normal is within
 # max_angle_deg of the vertical and (2) nothing collides (coal, collision
@@ -14,7 +19,10 @@
 #   axes: frame           -> the effector frame's (a planar sole)
 #   axes: base            -> the upright base's (a point contact, whose own
 #                            link orientation means nothing for the contact)
-joint_range_clip: 3.141592653589793
+joint_sampling:
+  distribution: posture
+  spread_rad: 0.5
+  range_clip_rad: 3.141592653589793
 max_components: 15
 kde_samples: 5000          # Monte Carlo draws of KL(KDE || GMM)
 relative_tolerance: 0.05   # see divergence.select_size

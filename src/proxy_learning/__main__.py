@@ -1,4 +1,4 @@
-"""Command line: ``python -m proxy_learning learn|figures``."""
+"""Command line: ``python -m proxy_learning learn|figures|modes|effect``."""
 
 from __future__ import annotations
 
@@ -40,6 +40,63 @@ def _figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _modes(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .proxy import KinematicProxy
+
+    proxy = KinematicProxy.load(args.proxy or args.robot)
+    print(f"{proxy.robot}: CoM density in each contact frame [m] "
+          f"({proxy.metadata.get('sampling', {}).get('joints', 'joints uniform')})")
+    print(f"{'effector':<16}{'mode (3D)':>24}{'x-marginal mode':>17}  {'mean':>24}")
+    for name, gmm in proxy.effectors.items():
+        x_marginal = gmm.marginal((0,))
+        # 1 mm grid over ±4 standard deviations of x around the mean
+        spread = 4.0 * np.sqrt(x_marginal.covariances.max())
+        xs = np.arange(gmm.mean()[0] - spread, gmm.mean()[0] + spread, 1e-3)
+        x_mode = xs[np.argmax(x_marginal.logpdf(xs[:, None]))]
+        print(f"{name:<16}{_vector(gmm.mode()):>24}{x_mode:>17.3f}  {_vector(gmm.mean()):>24}")
+    return 0
+
+
+def _vector(values) -> str:
+    return "(" + ", ".join(f"{v:+.3f}" for v in values) + ")"
+
+
+def _effect(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+
+    from centroidal_lpg.ocp.settings import OcpSettings
+
+    from .effect import fig11, offline_walk, ocp_proxy, receding_walk
+
+    base = dataclasses.replace(OcpSettings.from_yaml(), compiled=args.compiled)
+    report = {"proxy": str(args.proxy or "config/proxies/talos.yaml"), "rate_hz": args.rate,
+              "horizon_s": args.horizon, "weights": {}}
+    with ocp_proxy(args.proxy):
+        for weight in args.weights:
+            settings = dataclasses.replace(base, weight_proxy=weight)
+            report["weights"][str(weight)] = {"receding": receding_walk(settings, rate_hz=args.rate,
+                                                                        horizon_s=args.horizon),
+                                              "offline": offline_walk(settings)}
+        if args.fig11:
+            report["fig11"] = fig11(args.fig11, base)
+    print(f"proxy {report['proxy']}; flat walk, receding horizon at {args.rate:g} Hz (H = {args.horizon:g} s) / offline")
+    print(f"{'w_proxy':>8}{'run':>10}{'failed':>8}{'height mean':>13}{'height min':>12}"
+          f"{'x over stance sole':>20}{'x in double support':>21}")
+    for weight, runs in report["weights"].items():
+        for kind, run in runs.items():
+            failed = run["failed_ticks"] if kind == "receding" else int(not run["converged"])
+            print(f"{weight:>8}{kind:>10}{failed:>8}{run['height_m']['mean']:>13.3f}{run['height_m']['min']:>12.3f}"
+                  f"{run['single_support']['mean_m'][0]:>20.3f}{run['double_support_x_m']:>21.3f}")
+    if args.fig11:
+        print(f"fig11: {report['fig11']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m proxy_learning", description=__doc__)
@@ -60,6 +117,20 @@ def main(argv: list[str] | None = None) -> int:
                          help="right-sole samples of Fig. 2 (default: the proxy's sample count)")
     figures.add_argument("--processes", type=int, default=None)
     figures.set_defaults(run=_figures)
+    modes = commands.add_parser("modes", help="mode and mean of each learned density")
+    modes.add_argument("--robot", default="talos", help="committed proxy of this robot")
+    modes.add_argument("--proxy", type=Path, default=None, help="a proxy YAML instead")
+    modes.set_defaults(run=_modes)
+    effect = commands.add_parser("effect", help="the flat walk (and Fig. 11) under a TALOS proxy")
+    effect.add_argument("--proxy", type=Path, default=None, help="proxy YAML (default: config/proxies/talos.yaml)")
+    effect.add_argument("--weights", type=lambda text: [float(w) for w in text.split(",")], default=[1.0, 10.0],
+                        help="weight_proxy values, comma separated (the rest: config/ocp.yaml)")
+    effect.add_argument("--rate", type=float, default=20.0, help="receding-horizon rate [Hz]")
+    effect.add_argument("--horizon", type=float, default=2.0, help="horizon [s]")
+    effect.add_argument("--compiled", action="store_true", help="compiled NLP functions (built once with gcc)")
+    effect.add_argument("--fig11", type=Path, default=None, help="also draw Fig. 11 (Exp. 2) into this PNG")
+    effect.add_argument("--json", type=Path, default=None, help="write the numbers here")
+    effect.set_defaults(run=_effect)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -190,9 +190,15 @@ def plot_independence(proxy: KinematicProxy, scenarios: list[tuple[str, dict[str
 
 
 def plot_com_in_foot_frame(com_path_world_with: np.ndarray, com_path_world_without: np.ndarray,
-                           foot_transform: np.ndarray, gmm: GaussianMixture, path: Path) -> Path:
+                           foot_transform: np.ndarray, gmm: GaussianMixture, path: Path,
+                           title: str = "") -> Path:
     """Fig. 11: CoM paths in the foot frame, with and without the log-pdf
-    term, over the level sets of the foot's mixture (X-Z and Y-Z planes).
+    term, over the level sets of the foot's mixture (X-Z and Y-Z planes),
+    with the mixture's mode (star) and the foot's origin (square).
+
+    The view is the mixture's region (mean ± 2.5 σ per axis) and the path
+    with the term; a path without the term that leaves it (it may drift by
+    metres, nothing bounds its height) is cut at the border, its extent noted.
 
     Args:
         com_path_world_with: CoM path of the OCP with the proxy term [m], (N, 3).
@@ -201,6 +207,7 @@ def plot_com_in_foot_frame(com_path_world_with: np.ndarray, com_path_world_witho
             sample (N, 4, 4) when the foot moves (same N for both paths).
         gmm: The foot's CoM density (in the foot frame).
         path: PNG to write.
+        title: Figure title (e.g. which proxy).
     """
     plt = _pyplot()
 
@@ -211,24 +218,36 @@ def plot_com_in_foot_frame(com_path_world_with: np.ndarray, com_path_world_witho
         return np.einsum("nji,nj->ni", transform[:, :3, :3], np.asarray(com_world) - transform[:, :3, 3])
 
     with_local, without_local = to_foot(com_path_world_with), to_foot(com_path_world_without)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
     spread = np.sqrt(np.max(np.diagonal(gmm.covariances, axis1=1, axis2=2), axis=0))
+    mode = gmm.mode()
     for ax, (plane, kept) in zip(axes, (("sagittal X-Z", (0, 2)), ("frontal Y-Z", (1, 2)))):
-        points = np.vstack([with_local[:, kept], without_local[:, kept], gmm.means[:, kept]])
-        lower = np.minimum(points.min(axis=0), (gmm.weights @ gmm.means)[list(kept)] - 2.5 * spread[list(kept)])
-        upper = np.maximum(points.max(axis=0), (gmm.weights @ gmm.means)[list(kept)] + 2.5 * spread[list(kept)])
+        kept = list(kept)
+        lower = np.minimum(with_local[:, kept].min(axis=0), gmm.mean()[kept] - 2.5 * spread[kept])
+        upper = np.maximum(with_local[:, kept].max(axis=0), gmm.mean()[kept] + 2.5 * spread[kept])
+        lower[1] = min(lower[1], -0.05)  # keep the foot in view
         grid_axes, mesh = _grid(lower, upper, 120)
-        density = np.exp(gmm.marginal(kept).logpdf(mesh))
+        density = np.exp(gmm.marginal(tuple(kept)).logpdf(mesh))
         ax.contourf(grid_axes[0], grid_axes[1], density.T, levels=20, cmap="Greys")
         ax.contour(grid_axes[0], grid_axes[1], density.T, hpd_thresholds(density), colors="k", linewidths=0.6)
         ax.plot(with_local[:, kept[0]], with_local[:, kept[1]], color="tab:green", lw=2, label="with -log p")
-        ax.plot(without_local[:, kept[0]], without_local[:, kept[1]], color="tab:red", lw=2, ls="--",
-                label="without -log p")
+        outside = np.any((without_local[:, kept] < lower) | (without_local[:, kept] > upper), axis=1)
+        label = "without -log p" + (f" ({int(outside.sum())} of {len(outside)} points outside, "
+                                    f"up to {AXIS_NAMES[kept[1]]} = {without_local[:, kept[1]].max():.1f} m)"
+                                    if outside.any() else "")
+        ax.plot(without_local[:, kept[0]], without_local[:, kept[1]], color="tab:red", lw=2, ls="--", label=label)
+        ax.plot(*mode[kept], marker="*", ms=14, color="tab:orange", ls="none",
+                label=f"mode ({mode[kept[0]]:+.2f}, {mode[kept[1]]:.2f}) m")
+        ax.plot(0.0, 0.0, marker="s", ms=8, color="tab:blue", ls="none", label="foot frame origin")
+        ax.set_xlim(lower[0], upper[0])
+        ax.set_ylim(lower[1], upper[1])
         ax.set_xlabel(f"{AXIS_NAMES[kept[0]]} in foot frame [m]")
         ax.set_ylabel(f"{AXIS_NAMES[kept[1]]} in foot frame [m]")
         ax.set_title(plane)
         ax.set_aspect("equal")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="lower right")
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -273,7 +292,7 @@ def make_figures(out_dir: Path, joint_samples: int = 1000, fig2_samples: int | N
     seed = int(talos.metadata["seed"])
     n_fig2 = fig2_samples or int(talos.metadata["samples_per_effector"])
     seeds = effector_seeds(seed, "right_sole")
-    samples = sample_effector("talos", spec.rules["right_sole"], n_fig2, seeds[0], spec.joint_range_clip,
+    samples = sample_effector("talos", spec.rules["right_sole"], n_fig2, seeds[0], spec.joints,
                               processes=processes, progress=progress)
     sweep = sweep_sizes(samples.com_in_contact, [3, 5, 7], spec.kde_samples, spec.relative_tolerance,
                         seeds[1:], progress=progress, label="right_sole")
@@ -285,7 +304,7 @@ def make_figures(out_dir: Path, joint_samples: int = 1000, fig2_samples: int | N
     scenarios = []
     for index, (label, placements) in enumerate(talos_contact_sets()):
         joint = sample_joint_contacts("talos", ContactSet(label, placements), spec.rules, joint_samples,
-                                      np.random.SeedSequence([seed, 5, index]), spec.joint_range_clip,
+                                      np.random.SeedSequence([seed, 5, index]), spec.joints,
                                       processes=processes, progress=progress)
         scenarios.append((label, placements, joint.com_world))
     report["fig5"] = plot_independence(talos, scenarios, "product", out_dir / "fig5_independence_product.png")

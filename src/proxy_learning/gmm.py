@@ -149,6 +149,36 @@ class GaussianMixture:
             out[idx] = self.means[k] + rng.standard_normal((idx.size, self.dim)) @ cholesky.T
         return out
 
+    def mean(self) -> np.ndarray:
+        """Mean of the mixture, Σ_k w_k μ_k [m], shape (D,)."""
+        return self.weights @ self.means
+
+    def mode(self, iterations: int = 500, tolerance: float = 1e-10) -> np.ndarray:
+        """Highest-density point [m], shape (D,).
+
+        The fixed-point (mean-shift) iteration x ← (Σ_k r_k P_k)⁻¹ Σ_k r_k P_k μ_k,
+        with r_k the responsibilities at x and P_k the precisions, climbs to a
+        local maximum (Carreira-Perpiñán 2000); started from every component
+        mean, the best of those maxima is the mode.
+        """
+        precisions = np.einsum("kji,kjl->kil", self._precision_cholesky, self._precision_cholesky)
+        weighted_means = np.einsum("kij,kj->ki", precisions, self.means)
+        best, best_log = self.means[0], -np.inf
+        for start in self.means:
+            x = start.copy()
+            for _ in range(iterations):
+                log_r = self.component_log_densities(x)
+                r = np.exp(log_r - log_r.max())
+                step = np.linalg.solve(np.tensordot(r, precisions, axes=1), r @ weighted_means)
+                converged = np.linalg.norm(step - x) < tolerance
+                x = step
+                if converged:
+                    break
+            value = float(self.logpdf(x))
+            if value > best_log:
+                best, best_log = x, value
+        return best
+
     def marginal(self, axes: tuple[int, ...]) -> GaussianMixture:
         """Marginal density over the coordinates ``axes`` (exact for a GMM)."""
         axes = list(axes)

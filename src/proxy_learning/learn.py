@@ -138,7 +138,7 @@ def learn_proxy(robot: str, n_samples: int, seed: int, spec: LearningSpec | None
     for name in effectors or list(spec.rules):
         rule = spec.rules[name]
         seeds = effector_seeds(seed, name)
-        samples = sample_effector(robot, rule, n_samples, seeds[0], spec.joint_range_clip,
+        samples = sample_effector(robot, rule, n_samples, seeds[0], spec.joints,
                                   processes=processes, progress=progress)
         sweep = sweep_sizes(samples.com_in_contact, sizes, spec.kde_samples, spec.relative_tolerance,
                             seeds[1:], progress=progress, label=name)
@@ -153,7 +153,7 @@ def learn_proxy(robot: str, n_samples: int, seed: int, spec: LearningSpec | None
         "seed": seed,
         "samples_per_effector": n_samples,
         "density": "CoM [m] in each effector's contact frame; log p in log(1/m^3)",
-        "sampling": {"joint_range_clip_rad": spec.joint_range_clip,
+        "sampling": {"joints": spec.joints.to_dict(),
                      "base": "upright at the origin; vertical = base z",
                      "collision": "coal self-collision, SRDF-disabled pairs excluded"},
         "kde": {"kernel": "isotropic Gaussian", "bandwidth_rule": "Silverman, sigma = sqrt(mean axis variance)"},

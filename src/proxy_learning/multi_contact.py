@@ -1,9 +1,10 @@
 """Ground truth for several simultaneous contacts (paper Sec. III-C2, Fig. 5):
 configurations that realise every contact placement at once, found by
-projecting uniform joint draws onto the contact constraints.
+projecting joint draws onto the contact constraints.
 
 The paper sampled HRP-2 with an analytical IK; TALOS has none, so each draw
-(joints uniform in their limits, base upright above the contacts) is projected
+(joints drawn as for the single-effector proxies, ``JointSampling``; base
+upright above the contacts) is projected
 by damped Gauss-Newton on the stacked contact errors (6D for a planar sole,
 3D for a point), then kept under the same rules as the single-effector
 sampler (contact normals, upright base, no self-collision). The result is the
@@ -22,7 +23,7 @@ import numpy as np
 
 from centroidal_lpg.robot import load_robot
 
-from .sampling import ContactRule, collision_checker, joint_ranges, normal_angle, run_chunks
+from .sampling import ContactRule, JointSampler, JointSampling, collision_checker, normal_angle, run_chunks
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,7 @@ def project(robot, data, q: np.ndarray, contact_set: ContactSet, rules: dict[str
     return None
 
 
-def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, ContactRule], clip: float,
+def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, ContactRule], joints: JointSampling,
                  n_accept: int, seed: np.random.SeedSequence, settings: ProjectionSettings):
     import pinocchio as pin
 
@@ -124,7 +125,8 @@ def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, Cont
     checker = collision_checker(robot_name)
     data = robot.model.createData()
     rng = np.random.default_rng(seed)
-    lower, upper = joint_ranges(robot.model, clip)
+    sampler = JointSampler(robot, joints)
+    lower, upper = sampler.lower, sampler.upper
     # start the base where the reference posture has it relative to its contacts
     reference = robot.q_reference
     pin.framesForwardKinematics(robot.model, data, reference)
@@ -139,7 +141,7 @@ def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, Cont
     while len(coms) < n_accept:
         attempts += 1
         q = start.copy()
-        q[7:] = rng.uniform(lower, upper)
+        q[7:] = sampler.draw(rng)
         q = project(robot, data, q, contact_set, rules, lower, upper, settings)
         if q is None:
             continue
@@ -157,13 +159,13 @@ def _joint_chunk(robot_name: str, contact_set: ContactSet, rules: dict[str, Cont
 
 
 def sample_joint_contacts(robot_name: str, contact_set: ContactSet, rules: dict[str, ContactRule],
-                          n_samples: int, seed: np.random.SeedSequence, joint_range_clip: float = math.pi,
+                          n_samples: int, seed: np.random.SeedSequence, joints: JointSampling = JointSampling(),
                           settings: ProjectionSettings = ProjectionSettings(), processes: int | None = None,
                           chunk_size: int = 100, progress: bool = True) -> JointSamples:
     """Sample configurations realising ``contact_set`` jointly (chunked and
     seeded like :func:`proxy_learning.sampling.sample_effector`)."""
     sizes = [chunk_size] * (n_samples // chunk_size) + ([n_samples % chunk_size] if n_samples % chunk_size else [])
-    tasks = [(robot_name, contact_set, rules, joint_range_clip, size, child, settings)
+    tasks = [(robot_name, contact_set, rules, joints, size, child, settings)
              for size, child in zip(sizes, seed.spawn(len(sizes)))]
     processes = processes or multiprocessing.cpu_count()
     start = time.perf_counter()

@@ -1,8 +1,10 @@
 """Configurations in which one effector can be in contact, and the CoM seen
 from that contact (paper Sec. III-B2 and B5).
 
-Joints are drawn uniformly within their limits, the base stands upright at
-the origin. A draw is kept when the effector's contact normal is within a
+Joints are drawn around the reference posture (a Gaussian of a stated spread
+truncated to the joint limits; or uniformly within the limits, the paper's
+measure, which over-represents bent legs: ``docs/proxy.md``), the base stands
+upright at the origin. A draw is kept when the effector's contact normal is within a
 stated angle of the vertical (cheap, checked first) and when the robot does
 not collide with itself (coal, through Pinocchio's geometry model).
 """
@@ -52,6 +54,60 @@ class ContactRule:
         return {"normal": self.normal, "max_angle_deg": self.max_angle_deg, "axes": self.axes}
 
 
+JOINT_DISTRIBUTIONS = ("posture", "uniform")
+"""``posture``: truncated Gaussian around the reference posture; ``uniform``:
+uniform within the limits."""
+
+
+@dataclass(frozen=True)
+class JointSampling:
+    """How the actuated joints are drawn.
+
+    Attributes:
+        distribution: ``posture`` (each joint ~ N(q_reference, spread²)
+            truncated to its range) or ``uniform`` (uniform in its range).
+        spread_rad: Standard deviation of the ``posture`` Gaussian [rad]
+            (unused by ``uniform``).
+        range_clip_rad: Joint ranges are the URDF limits clipped to ± this [rad].
+    """
+
+    distribution: str = "posture"
+    spread_rad: float = 0.5
+    range_clip_rad: float = math.pi
+
+    def to_dict(self) -> dict:
+        """Plain dict, for YAML (the spread only where it means something)."""
+        out = {"distribution": self.distribution, "range_clip_rad": self.range_clip_rad}
+        if self.distribution == "posture":
+            out["spread_rad"] = self.spread_rad
+        return out
+
+
+class JointSampler:
+    """Draws of the actuated joints q[7:] of one robot under a :class:`JointSampling`."""
+
+    def __init__(self, robot: RobotModel, sampling: JointSampling) -> None:
+        from scipy.special import ndtr
+
+        self.sampling = sampling
+        self.lower, self.upper = joint_ranges(robot.model, sampling.range_clip_rad)
+        self.centre = np.clip(robot.q_reference[7:], self.lower, self.upper)
+        if sampling.distribution == "posture":
+            # inverse-CDF truncation: one uniform per joint, no rejection loop
+            self._cdf_low = ndtr((self.lower - self.centre) / sampling.spread_rad)
+            self._cdf_high = ndtr((self.upper - self.centre) / sampling.spread_rad)
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        """One draw of q[7:] [rad] (or [m] for prismatic joints), within the ranges."""
+        if self.sampling.distribution == "uniform":
+            return rng.uniform(self.lower, self.upper)
+        from scipy.special import ndtri
+
+        z = ndtri(rng.uniform(self._cdf_low, self._cdf_high))
+        # the clip only guards ndtri(0) = -inf when a bound is > 38 spreads away
+        return np.clip(self.centre + self.sampling.spread_rad * z, self.lower, self.upper)
+
+
 @dataclass(frozen=True)
 class LearningSpec:
     """Typed content of ``config/proxies/learning.yaml`` for one robot.
@@ -59,7 +115,7 @@ class LearningSpec:
     Attributes:
         robot: Robot name.
         rules: Contact rule per effector.
-        joint_range_clip: Joint ranges are clipped to ± this [rad].
+        joints: How the joints are drawn.
         max_components: Largest mixture size tried.
         kde_samples: Monte Carlo draws of the KL estimate.
         relative_tolerance: Size-selection tolerance (see ``select_size``).
@@ -67,7 +123,7 @@ class LearningSpec:
 
     robot: str
     rules: dict[str, ContactRule]
-    joint_range_clip: float
+    joints: JointSampling
     max_components: int
     kde_samples: int
     relative_tolerance: float
@@ -78,7 +134,7 @@ def load_learning_spec(robot: str, path: Path = LEARNING_SPEC_PATH) -> LearningS
 
     Raises:
         ConfigError: Unknown robot, effector missing from the robot config,
-            or an invalid rule.
+            an invalid rule or joint distribution.
     """
     data = yaml.safe_load(Path(path).read_text())
     if robot not in data.get("robots", {}):
@@ -99,7 +155,16 @@ def load_learning_spec(robot: str, path: Path = LEARNING_SPEC_PATH) -> LearningS
         if not 0.0 < angle <= 180.0:
             raise ConfigError(str(path), f"{key}.max_angle_deg", "must be in (0, 180]")
         rules[name] = ContactRule(name, robot_model.config.effectors[name].frame, normal, angle, axes)
-    return LearningSpec(robot, rules, float(data.get("joint_range_clip", math.pi)),
+    joints = dict(data.get("joint_sampling", {}))
+    distribution = str(joints.get("distribution", "posture"))
+    if distribution not in JOINT_DISTRIBUTIONS:
+        raise ConfigError(str(path), "joint_sampling.distribution",
+                          f"'{distribution}' is not one of {', '.join(JOINT_DISTRIBUTIONS)}")
+    spread = float(joints.get("spread_rad", 0.5))
+    if not spread > 0.0:
+        raise ConfigError(str(path), "joint_sampling.spread_rad", "must be > 0")
+    sampling = JointSampling(distribution, spread, float(joints.get("range_clip_rad", math.pi)))
+    return LearningSpec(robot, rules, sampling,
                         int(data.get("max_components", 15)), int(data.get("kde_samples", 5000)),
                         float(data.get("relative_tolerance", 0.05)))
 
@@ -194,7 +259,7 @@ def collision_checker(robot_name: str) -> CollisionChecker:
     return CollisionChecker(load_robot(robot_name))
 
 
-def _sample_chunk(robot_name: str, rule: ContactRule, clip: float, n_accept: int,
+def _sample_chunk(robot_name: str, rule: ContactRule, joints: JointSampling, n_accept: int,
                   seed: np.random.SeedSequence) -> tuple[np.ndarray, np.ndarray, int, int, int]:
     """Draw until n_accept configurations pass; one process, one seed."""
     import pinocchio as pin
@@ -203,14 +268,14 @@ def _sample_chunk(robot_name: str, rule: ContactRule, clip: float, n_accept: int
     checker = collision_checker(robot_name)
     data = robot.model.createData()
     rng = np.random.default_rng(seed)
-    lower, upper = joint_ranges(robot.model, clip)
+    sampler = JointSampler(robot, joints)
     q = robot.q_reference.copy()
     q[:7] = [0, 0, 0, 0, 0, 0, 1]  # upright base at the origin
     max_angle = math.radians(rule.max_angle_deg)
     configurations, coms = [], []
     drawn = rejected_normal = rejected_collision = 0
     while len(coms) < n_accept:
-        q[7:] = rng.uniform(lower, upper)
+        q[7:] = sampler.draw(rng)
         drawn += 1
         pin.framesForwardKinematics(robot.model, data, q)
         if normal_angle(robot, data, rule) > max_angle:
@@ -263,7 +328,7 @@ def run_chunks(function, tasks: list[tuple], total: int, description: str, proce
 
 
 def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np.random.SeedSequence,
-                    joint_range_clip: float = math.pi, processes: int | None = None,
+                    joints: JointSampling = JointSampling(), processes: int | None = None,
                     chunk_size: int = 500, progress: bool = True) -> SampleSet:
     """Sample n_samples configurations valid for a contact through ``rule.effector``.
 
@@ -276,7 +341,7 @@ def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np
         rule: Contact rule of the effector.
         n_samples: Accepted configurations wanted.
         seed: Seed sequence of this effector.
-        joint_range_clip: Joint ranges are clipped to ± this [rad].
+        joints: How the joints are drawn.
         processes: Worker processes (default: every core); 1 runs in-process.
         chunk_size: Accepted samples per chunk.
         progress: Show a tqdm bar over chunks.
@@ -284,7 +349,7 @@ def sample_effector(robot_name: str, rule: ContactRule, n_samples: int, seed: np
     sizes = [chunk_size] * (n_samples // chunk_size)
     if n_samples % chunk_size:
         sizes.append(n_samples % chunk_size)
-    tasks = [(robot_name, rule, joint_range_clip, size, child)
+    tasks = [(robot_name, rule, joints, size, child)
              for size, child in zip(sizes, seed.spawn(len(sizes)))]
     processes = processes or multiprocessing.cpu_count()
     start = time.perf_counter()
