@@ -30,7 +30,9 @@ A plan whose OCP preparation fails gets an ERROR status
 (``ocp_prepare_failed``) and is dropped; the running plan stays active. On
 a timer, a tick later than 3 periods (a stall) and a delivered rate below
 90 % of ``rate`` over a second are reported as WARN (``stalled``,
-``rate_missed``).
+``rate_missed``); in closed loop, so is, once per outage, a tick whose
+newest measured state is older than 3 periods (``stale_measurement``). The
+node takes only the newest measured state (a subscription of depth 1).
 
 Plans arriving faster than the ticks never queue: the subscription keeps
 only the newest, each tick activates at most one plan and runs one solve,
@@ -56,6 +58,7 @@ from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 from lpg_msgs.msg import SolverStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..contacts import ContactSequence
 from ..exceptions import ConfigError, LpgError
@@ -79,6 +82,15 @@ rest [s]."""
 MATCH_GRACE_S = 1.0
 """Open loop, how long after matching the IK's latched state publisher
 without receiving a state the node takes the IK to have none [s]."""
+STALE_MEASUREMENT_S = 0.1
+"""Closed loop, the smallest age of the newest measured state at a tick that
+is reported (WARN ``stale_measurement``; the bound is 3 periods above it) [s]."""
+QOS_NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+"""centroidal_state_measured as the lpg takes it: the newest only. The
+executor takes one message per subscription and wait, so a deep queue that
+once filled (the lpg starved) stayed behind (re-planning from states 0.7 s
+old: the simulated robot fell)."""
 
 
 def held(trajectory: CentroidalTrajectory, time_s: float, period_s: float) -> CentroidalTrajectory:
@@ -194,7 +206,7 @@ class LpgNode(CountingNode):
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         if self.closed_loop:
-            self.create_subscription(CentroidalStateMsg, TOPIC_MEASURED, self._on_measured, QOS_STREAM)
+            self.create_subscription(CentroidalStateMsg, TOPIC_MEASURED, self._on_measured, QOS_NEWEST)
         else:  # open loop the robot is where the IK's motion is: a restarted node resumes there
             self._latest_subscription = self.create_subscription(CentroidalStateMsg, TOPIC_IK_LATEST,
                                                                  self._on_robot_state, QOS_LATCHED)
@@ -204,6 +216,7 @@ class LpgNode(CountingNode):
         self._robot_state: CentroidalStateMsg | None = None
         self._waiting_reported_s = -float("inf")
         self._waiting_since_s: float | None = None
+        self._stale_reported = False  # a stale measurement was reported, and is not fresh again yet
         self._matched_since_s: float | None = None
         self._ticks = RateMonitor(self.rate)
         self.superseded = 0
@@ -403,6 +416,16 @@ class LpgNode(CountingNode):
                                                  horizon=self.horizon, plan_time=plan_time,
                                                  plan_duration=duration, error_reason=reason, message=text))
 
+    def _check_age(self, time_s: float, age_s: float, about: tuple[ContactSequence, float]) -> None:
+        """Closed loop, report once per outage a tick whose newest measured
+        state is older than 3 periods (at least ``STALE_MEASUREMENT_S``) [s]:
+        the horizon then starts from where the robot was, not where it is."""
+        stale = age_s > max(3.0 / self.rate, STALE_MEASUREMENT_S)
+        if stale and not self._stale_reported:
+            self._warn(time_s, "stale_measurement", f"re-planning from a measured state {age_s:.3f} s old "
+                       f"({TOPIC_MEASURED}): the robot has moved on since", about)
+        self._stale_reported = stale
+
     def tick(self, time_s: float) -> TickReport:
         """One receding-horizon step at absolute time ``time_s`` [s]."""
         if self.timer_driven:
@@ -434,6 +457,7 @@ class LpgNode(CountingNode):
                 latest = self._measured
             if latest is not None:
                 measured = state_from_msg(latest, active.start_s)
+                self._check_age(time_s, plan_time - measured.time, (sequence, active.start_s))
         message, ok, fallback = "", False, False
         iterations, solve_time_s, cost, max_gap = 0, 0.0, 0.0, 0.0
         horizon: CentroidalTrajectory | None = None
