@@ -16,8 +16,9 @@ the wall clock (WARN ``slower_than_real_time``, with the factor).
 Without a sequence it holds the reference posture; when ``plan_source`` is
 ``quasi_static`` it tracks wb_ik's quasi-static stand-in plan instead of
 waiting for the LPG. A newer sequence takes over with the LPG's first
-horizon of it; until then the running plan (or its end, standing) is tracked. Time is injectable: with ``use_timer = false`` the owner
-calls :meth:`SimNode.advance`; otherwise a wall-clock timer advances the
+horizon of it; until then the running plan (or its end, standing) is
+tracked. Time is injectable: with ``use_timer = false`` the owner calls
+:meth:`SimNode.advance`; otherwise a wall-clock timer advances the
 simulation by one publish period per period.
 """
 
@@ -269,7 +270,8 @@ class SimNode(CountingNode):
         anchor = self._planner_anchor() if self.planner_lead > 0 and self._timer_driven else None
         # the LPG ticks at most one of its periods after its last horizon: twice that never deadlocks
         lead = max(self.planner_lead, 2.0 * self._horizon_gap_s)
-        if anchor is None or anchor == self._released_anchor or self.time_s + self.publish_period <= anchor + lead + 1e-9:
+        if (anchor is None or anchor == self._released_anchor
+                or self.time_s + self.publish_period <= anchor + lead + 1e-9):
             self._waiting_since = None
             return False
         now = time.monotonic()
