@@ -5,7 +5,9 @@ then runs in closed loop too, and after SIGINT an independent reader (the
 ``mcap`` library and its ROS 2 decoder) finds in the bag that the measured
 CoM height never fell more than ``MAX_DROP_M`` below the lpg's reference,
 that both plans reached their end, that the robot stands where the second
-plan ends, and that no node reported a fall.
+plan ends, and that no node reported a fall. Mid-walk the lpg process is
+stopped (SIGSTOP) for ``STALL_S`` of wall time, the way a loaded machine
+starves it: the physics waits for it instead of walking on an old horizon.
 
 No timing luck: the suite follows the sim's ``/clock`` (a loaded machine
 makes the run slower, not different), every wait is on a property with a
@@ -41,6 +43,8 @@ MAX_DROP_M = 0.05
 """Largest drop of the measured CoM height below the reference's [m]."""
 SETTLE_S = 0.5
 """Simulated time after the second plan's end that the bag must hold [s]."""
+STALL_S = 3.0
+"""Wall time for which the lpg process is stopped mid-walk [s] (less than the sim's planner_wait, 5 s)."""
 
 
 def _wait(condition, what: str, timeout_s: float) -> None:
@@ -68,6 +72,15 @@ def two_more_steps(plan_id: int) -> lpg_msgs.ContactPlan:
         _placement(step, 0.75, y)
         plan.steps.append(step)
     return plan
+
+
+def lpg_pid(serve_pid: int) -> int:
+    """The pid of serve's lpg node process."""
+    for task in Path(f"/proc/{serve_pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            if b"lpg_node" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return int(child)
+    raise AssertionError("serve runs no lpg node")
 
 
 def _stamp(msg) -> float:
@@ -104,6 +117,15 @@ def test_serve_sim_walks_standing_and_runs_a_users_plan(tmp_path):
         _wait(lambda: any("serve: ready for plans" in line for line in lines) or serve.poll() is not None,
               "the ready line", START_S)
         assert serve.poll() is None, "\n".join(lines[-30:])
+        # the lpg starved mid-walk, in the second step (plan time 2-4 s)
+        _wait(lambda: any(s.source == "lpg" and s.plan_id == 1 and s.plan_time > 2.0 for s in list(statuses)),
+              "flat_walk's second step", RUN_S)
+        pid = lpg_pid(serve.pid)
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            time.sleep(STALL_S)
+        finally:
+            os.kill(pid, signal.SIGCONT)
         _wait(lambda: ended(1), "the end of flat_walk", RUN_S)
         # the user's plan, while the robot stands at flat_walk's end
         plans = user.create_publisher(lpg_msgs.ContactPlan, "contact_plan", QOS_PLAN)
