@@ -447,6 +447,7 @@ def plot_bag(path: Path | str, out_dir: Path | str | None = None) -> list[Path]:
         ValueError: The bag has no centroidal_reference.
     """
     import matplotlib
+    from tqdm import tqdm
 
     matplotlib.use("Agg")
     path = Path(path)
@@ -455,6 +456,8 @@ def plot_bag(path: Path | str, out_dir: Path | str | None = None) -> list[Path]:
     bag = read_plot_data(path)
     line = _Timeline(*time_span(bag), plan_switches(bag))
     written: list[Path] = []
-    for figure in (_com_figure, _solve_time_figure, _forces_figure, _ik_figure, _torque_figure, _joints_figure):
+    figures = (_com_figure, _solve_time_figure, _forces_figure, _ik_figure, _torque_figure, _joints_figure)
+    # a long bag takes tens of seconds (Pinocchio per IK stamp); disable=None: a bar on a terminal only
+    for figure in tqdm(figures, desc="bag plot", unit="figure", disable=None, leave=False):
         figure(bag, line, out, written)
     return written
