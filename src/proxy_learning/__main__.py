@@ -97,6 +97,16 @@ def _effect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fig11(args: argparse.Namespace) -> int:
+    from centroidal_lpg.ocp.settings import OcpSettings
+
+    from .effect import fig11, ocp_proxy
+
+    with ocp_proxy(args.proxy):
+        print(fig11(args.out, OcpSettings.from_yaml()))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m proxy_learning", description=__doc__)
@@ -131,6 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     effect.add_argument("--fig11", type=Path, default=None, help="also draw Fig. 11 (Exp. 2) into this PNG")
     effect.add_argument("--json", type=Path, default=None, help="write the numbers here")
     effect.set_defaults(run=_effect)
+    figure11 = commands.add_parser("fig11", help="paper Fig. 11 (Exp. 2, config/ocp.yaml) under a TALOS proxy")
+    figure11.add_argument("--proxy", type=Path, default=None, help="proxy YAML (default: config/proxies/talos.yaml)")
+    figure11.add_argument("--out", type=Path, required=True, help="PNG to write")
+    figure11.set_defaults(run=_fig11)
     args = parser.parse_args(argv)
     return args.run(args)
 

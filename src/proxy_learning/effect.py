@@ -168,8 +168,13 @@ def fig11(path: Path, settings) -> dict:
     com_without = np.column_stack([np.interp(times, without_term.trajectory.times, c)
                                    for c in without_term.trajectory.com.T])
     transforms = last_placements(sequence, times, "right_sole")
-    gmm = problem.load_proxy(load_robot("talos")).effectors["right_sole"]
-    plot_com_in_foot_frame(with_term.trajectory.com, com_without, transforms, gmm, path)
+    proxy = problem.load_proxy(load_robot("talos"))
+    joints = proxy.metadata.get("sampling", {}).get("joints", {"distribution": "uniform"})
+    title = (f"Exp. 2, right sole: proxy learnt with joints {joints['distribution']}"
+             + (f", spread {joints['spread_rad']:g} rad" if "spread_rad" in joints else "")
+             + f"; w_proxy {settings.weight_proxy:g}")
+    plot_com_in_foot_frame(with_term.trajectory.com, com_without, transforms, proxy.effectors["right_sole"],
+                           path, title)
     local = np.einsum("nji,nj->ni", transforms[:, :3, :3], with_term.trajectory.com - transforms[:, :3, 3])
     return {"path": str(path), "with_converged": bool(with_term.converged),
             "without_converged": bool(without_term.converged),

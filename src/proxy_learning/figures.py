@@ -237,7 +237,7 @@ def plot_com_in_foot_frame(com_path_world_with: np.ndarray, com_path_world_witho
                                     if outside.any() else "")
         ax.plot(without_local[:, kept[0]], without_local[:, kept[1]], color="tab:red", lw=2, ls="--", label=label)
         ax.plot(*mode[kept], marker="*", ms=14, color="tab:orange", ls="none",
-                label=f"mode ({mode[kept[0]]:+.2f}, {mode[kept[1]]:.2f}) m")
+                label=f"3D mode ({mode[kept[0]]:+.2f}, {mode[kept[1]]:.2f}) m")
         ax.plot(0.0, 0.0, marker="s", ms=8, color="tab:blue", ls="none", label="foot frame origin")
         ax.set_xlim(lower[0], upper[0])
         ax.set_ylim(lower[1], upper[1])
@@ -245,7 +245,7 @@ def plot_com_in_foot_frame(com_path_world_with: np.ndarray, com_path_world_witho
         ax.set_ylabel(f"{AXIS_NAMES[kept[1]]} in foot frame [m]")
         ax.set_title(plane)
         ax.set_aspect("equal")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12))
     if title:
         fig.suptitle(title)
     fig.tight_layout()
