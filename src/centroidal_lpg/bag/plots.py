@@ -40,9 +40,9 @@ from .check import (CONFIG_DIR, TOPIC_BASE_POSE, TOPIC_JOINT_STATES, TOPIC_JOINT
 
 TOPIC_STATUS = "/lpg/status"
 TOPIC_IK_STATE = "/ik/centroidal_state"
-PLOT_TOPICS = [TOPIC_REFERENCE, TOPIC_STATUS, TOPIC_SEQUENCE, TOPIC_JOINT_STATES, TOPIC_BASE_POSE,
-               TOPIC_JOINT_TRAJECTORY, TOPIC_IK_STATE]
-"""What the figures read; the rest of a bag (TF, meshes, markers) is not decoded."""
+SKIPPED_TOPICS = ("/tf", "/markers/", "/robot_description", "/rosout", "/parameter_events", "/clock")
+"""Topic prefixes not decoded (display and logging, most of a bag's bytes);
+every other topic is, so what the checker's functions read is there."""
 
 MARGIN_S = 0.25
 """Time shown before the first reference and after the last plan's end [s]."""
@@ -60,12 +60,17 @@ def _stamp(msg: Any) -> float:
 
 
 def read_plot_data(path: Path | str, robot: str | None = None) -> BagData:
-    """The topics of :data:`PLOT_TOPICS` as a :class:`BagData` (robot: the
-    contact_sequence's, else talos, as ``bag check`` takes it)."""
+    """The bag's topics but :data:`SKIPPED_TOPICS` as a :class:`BagData`
+    (robot: the contact_sequence's, else talos, as ``bag check`` takes it)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
     from .reader import read_messages
 
     path = Path(path)
-    messages = read_messages(path, PLOT_TOPICS)
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        names = sorted({connection.topic for connection in reader.connections})
+    messages = read_messages(path, [name for name in names if not name.startswith(SKIPPED_TOPICS)])
     if robot is None:
         sequences = messages.get(TOPIC_SEQUENCE, [])
         robot = sequences[0][1].robot if sequences and sequences[0][1].robot else "talos"
