@@ -42,11 +42,15 @@ Checks (name: what, unit of its value):
   JointState / JointTrajectory topic against the URDF's limits [rad or m
   beyond the limit], [-], [-] (effort only where efforts are published).
 
-The IK publishes no base velocity or acceleration: the whole-body checks take
-the free-flyer twist by central differences of ``ik/base_pose`` (SE(3) log
-between neighbouring stamps, second order in the period) and the joint
-accelerations from ``joint_trajectory``; a stamp without both neighbours at
-the same spacing is skipped.
+The whole-body checks take the free-flyer twist and acceleration from
+``ik/base_twist`` / ``ik/base_accel`` (geometry_msgs TwistStamped /
+AccelStamped, Pinocchio's free-flyer v[:6] and a[:6] in the base frame) at
+the stamps where the IK published them, and the joint accelerations from
+``joint_trajectory``. Without them (older bags) the twist is taken by central
+differences of ``ik/base_pose`` (SE(3) log between neighbouring stamps,
+second order in the period), and a stamp without both neighbours at the
+same spacing is skipped. Either way the residuals are computed here, with
+Pinocchio, from those states.
 """
 
 from __future__ import annotations
@@ -71,6 +75,8 @@ TOPIC_SEQUENCE = "/contact_sequence"
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_JOINT_TRAJECTORY = "/joint_trajectory"
 TOPIC_BASE_POSE = "/ik/base_pose"
+TOPIC_BASE_TWIST = "/ik/base_twist"
+TOPIC_BASE_ACCEL = "/ik/base_accel"
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
@@ -717,7 +723,7 @@ class BodySample:
     Attributes:
         time_s: Stamp [s].
         q: Configuration (free-flyer first), shape (nq,).
-        v: Velocity, base twist by central differences, shape (nv,).
+        v: Velocity (base twist as published, else by central differences), shape (nv,).
         a: Acceleration (None without joint_trajectory), shape (nv,).
     """
 
@@ -745,12 +751,15 @@ def _joint_indices(model: Any, names: list[str]) -> tuple[list[int], list[int]]:
 
 def body_samples(bag: BagData) -> tuple[list[BodySample], str]:
     """Whole-body states at the stamps of joint_states that have a base pose
-    and both neighbours at one spacing; and why there are none."""
+    and a published base twist (and acceleration), or else both neighbours at
+    one spacing; and why there are none."""
     import pinocchio as pin
 
     joints = {_stamp_ns(m.header): m for m in bag.of(TOPIC_JOINT_STATES)}
     poses = {_stamp_ns(m.header): m.pose for m in bag.of(TOPIC_BASE_POSE)}
     accelerations = {_stamp_ns(m.header): m for m in bag.of(TOPIC_JOINT_TRAJECTORY) if m.points}
+    twists = {_stamp_ns(m.header): m.twist for m in bag.of(TOPIC_BASE_TWIST)}
+    base_accelerations = {_stamp_ns(m.header): m.accel for m in bag.of(TOPIC_BASE_ACCEL)}
     stamps = sorted(set(joints) & set(poses))
     if not stamps:
         return [], f"needs {TOPIC_JOINT_STATES} and {TOPIC_BASE_POSE} at equal stamps"
@@ -765,31 +774,50 @@ def body_samples(bag: BagData) -> tuple[list[BodySample], str]:
         return pin.XYZQUATToSE3(np.array([pose.position.x, pose.position.y, pose.position.z, pose.orientation.x,
                                           pose.orientation.y, pose.orientation.z, pose.orientation.w]))
 
-    samples = []
-    for before, stamp, after in zip(stamps, stamps[1:], stamps[2:]):
+    def published(stamp: int) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """The base twist and acceleration as the IK published them, or None."""
+        if stamp not in twists:
+            return None
+        twist, accel = twists[stamp], base_accelerations.get(stamp)
+        base_v = np.concatenate([_xyz(twist.linear), _xyz(twist.angular)])
+        base_a = None if accel is None else np.concatenate([_xyz(accel.linear), _xyz(accel.angular)])
+        return base_v, base_a
+
+    def differenced(before: int, stamp: int, after: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The base twist and acceleration by central differences of the poses, or None."""
         h_back, h_front = (stamp - before) * 1e-9, (after - stamp) * 1e-9
         if abs(h_back - h_front) > SPACING_TOLERANCE * h_front:
-            continue
+            return None
         M_before, M, M_after = placement(before), placement(stamp), placement(after)
         # local twists over each neighbouring period (the free flyer's q (+) v h = M exp(v h))
         back = pin.log6(M_before.inverse() * M).vector / h_back
         front = pin.log6(M.inverse() * M_after).vector / h_front
+        return (back + front) / 2, (front - back) / ((h_back + h_front) / 2)
+
+    samples = []
+    for k, stamp in enumerate(stamps):
+        base = published(stamp)
+        if base is None and 0 < k < len(stamps) - 1:
+            base = differenced(stamps[k - 1], stamp, stamps[k + 1])
+        if base is None:
+            continue
         msg = joints[stamp]
         idx_q, idx_v = _joint_indices(model, list(msg.name))
         q = np.zeros(model.nq)
-        q[:7] = pin.SE3ToXYZQUAT(M)
+        q[:7] = pin.SE3ToXYZQUAT(placement(stamp))
         q[idx_q] = msg.position
         v = np.zeros(model.nv)
-        v[:6] = (back + front) / 2
+        v[:6] = base[0]
         v[idx_v] = msg.velocity
         a = None
-        if stamp in accelerations:
+        if stamp in accelerations and base[1] is not None:
             trajectory = accelerations[stamp]
             a = np.zeros(model.nv)
-            a[:6] = (front - back) / ((h_back + h_front) / 2)
+            a[:6] = base[1]
             a[_joint_indices(model, list(trajectory.joint_names))[1]] = trajectory.points[0].accelerations
         samples.append(BodySample(stamp * 1e-9, q, v, a))
-    return samples, "" if samples else "no joint_states stamp with both neighbours at one spacing"
+    return samples, "" if samples else (f"no joint_states stamp with {TOPIC_BASE_TWIST} or both neighbours at "
+                                        f"one spacing")
 
 
 def _references_by_stamp(bag: BagData) -> dict[int, Any]:
