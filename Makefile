@@ -58,17 +58,17 @@ demo-processes: setup
 	$(RUN) python -m centroidal_lpg.run --scenario $(SCENARIO) --processes
 
 # The suite as a service: `make serve [ROBOT=talos] [RATE=100] [HORIZON=2.0] [CONTROL=wrench]
-# [BAG=bags/x] [PROCESSES=0] [SCENARIO=name] [SIM=1] [LIVE_PORT=8765|0]`; prints
-# "serve: ready for plans" and waits; Ctrl-C stops every node and closes the bag.
+# [PARAMS=config/params/example.yaml] [BAG=bags/x] [PROCESSES=0] [SCENARIO=name] [SIM=1]
+# [LIVE_PORT=8765|0]`; prints "serve: ready for plans" and waits; Ctrl-C stops every node and
+# closes the bag. RATE and HORIZON, when given, override a PARAMS file's values.
 ROBOT ?= talos
-RATE ?= 100
-HORIZON ?= 2.0
 CONTROL ?=
 PROCESSES ?= 1
 LIVE_PORT ?= 8765
 SERVE_SCENARIO = $(if $(filter command line,$(origin SCENARIO)),$(SCENARIO),)
 serve: setup
-	$(RUN) python -m centroidal_lpg.serve --robot $(ROBOT) --rate $(RATE) --horizon $(HORIZON) \
+	$(RUN) python -m centroidal_lpg.serve --robot $(ROBOT) $(if $(RATE),--rate $(RATE),) \
+	  $(if $(HORIZON),--horizon $(HORIZON),) $(if $(PARAMS),--params-file $(PARAMS),) \
 	  $(if $(CONTROL),--control $(CONTROL),) $(if $(filter command line,$(origin BAG)),--bag $(BAG),) \
 	  $(if $(filter 0,$(PROCESSES)),--single-process,) $(if $(SERVE_SCENARIO),--scenario $(SERVE_SCENARIO),) \
 	  $(if $(SIM),--sim,) --live-port $(LIVE_PORT) --compiled

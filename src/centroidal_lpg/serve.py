@@ -1,6 +1,7 @@
 """The whole suite as a service that waits for plans (``make serve``):
 
     python -m centroidal_lpg.serve [--robot talos] [--rate 100] [--horizon 2.0]
+        [--params-file config/params/example.yaml]
         [--control wrench] [--bag bags/serve_<date>] [--single-process]
         [--scenario NAME] [--sim] [--live-port 8765] [--compiled] [--max-restarts 3]
 
@@ -55,6 +56,10 @@ DRAIN_TIMEOUT_S = 2.0
 """Longest wait, once the lpg has stopped, for the ik to answer its last reference [s]."""
 SIM_MIN_LEAD_S = 0.1
 """With --sim, the smallest lead of the physics over the lpg's newest horizon [s] (2 periods above 20 Hz)."""
+DEFAULT_RATE = 100.0
+"""The lpg's rate when neither the command line nor a params file sets it [Hz] (its parameter's default)."""
+DEFAULT_HORIZON = 2.0
+"""The same for the receding horizon [s]."""
 READY_LINE = "serve: ready for plans"
 SOURCE = "serve"
 
@@ -64,8 +69,8 @@ class ServeOptions:
     """The command-line options."""
 
     robot: str = "talos"
-    rate: float = 100.0
-    horizon: float = 2.0
+    rate: float = DEFAULT_RATE
+    horizon: float = DEFAULT_HORIZON
     control: str = ""
     bag: str = ""
     single_process: bool = False
@@ -74,6 +79,13 @@ class ServeOptions:
     live_port: int = 8765
     compiled: bool = False
     max_restarts: int = 3
+    params_file: str = ""
+    given: frozenset[str] = frozenset({"rate", "horizon"})
+    """The options the command line gave: only those override a params file's values."""
+
+    def flags(self, *names: str) -> list[str]:
+        """``--rate 100`` etc. for a node's command line, only for the options the command line gave."""
+        return [flag for name in names if name in self.given for flag in (f"--{name}", str(getattr(self, name)))]
 
     def bag_path(self) -> Path:
         """Requested bag folder (bags/serve_<date> by default)."""
@@ -117,22 +129,23 @@ def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
     python = [sys.executable, "-m"]
     control = ["--control", options.control] if options.control else []
     # with the sim, the physics owns time: every node but the recorder follows its /clock
-    follow = ["--ros-args", "-p", "use_sim_time:=true"] if options.sim else []
-    lpg = (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, "--rate", str(options.rate),
-                     "--horizon", str(options.horizon)] + control
+    follow = ["-p", "use_sim_time:=true"] if options.sim else []
+    follow += ["--params-file", options.params_file] if options.params_file else []
+    follow = ["--ros-args", *follow] if follow else []
+    lpg = (python + ["centroidal_lpg.nodes.lpg_node", "--robot", options.robot, *options.flags("rate", "horizon")] + control
            + (["--closed-loop"] if options.sim else []) + (["--compiled"] if options.compiled else []) + follow)
     nodes = [
         NodeProcess("recorder", python + ["centroidal_lpg.nodes.recorder_node", "--bag", str(bag),
                                           "--live-port", str(options.live_port)], "/rosout"),
         NodeProcess("lpg", lpg, "/centroidal_reference"),
         NodeProcess("ik", python + ["centroidal_lpg.nodes.ik_node", "--robot", options.robot,
-                                    "--rate", str(options.rate)] + follow, "/joint_states"),
+                                    *options.flags("rate")] + follow, "/joint_states"),
         NodeProcess("viz", python + ["centroidal_lpg.nodes.viz_node", "--robot", options.robot,
                                      "--scenario", options.scenario] + follow, "/robot_description"),
     ]
     nodes.append(NodeProcess("contact_sequence", python + [
         "centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot, "--scenario", options.scenario,
-        "--start-delay", "1.0", "--horizon", str(options.horizon)] + follow, "/contact_sequence"))
+        "--start-delay", "1.0", *options.flags("horizon")] + follow, "/contact_sequence"))
     if options.sim:
         # its time stays at 0 until the scenario's sequence (the plan is timed on the physics' clock), and
         # never runs more than two lpg periods ahead of the lpg's newest horizon (a loaded machine slows the
@@ -321,19 +334,21 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
 
     default_ros_environment()
     stop = _stop_requested()
-    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    # a params file applies to every node of this process (rclpy's global arguments)
+    rclpy.init(args=["serve", "--ros-args", "--params-file", options.params_file] if options.params_file else None,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 
     def params(**values) -> dict:
         return {"parameter_overrides": [Parameter(k, value=v) for k, v in values.items()]}
 
     bag = fresh_bag_path(options.bag_path())
     recorder = RecorderNode(**params(bag=str(bag), live_port=options.live_port))
-    lpg_values = dict(robot=options.robot, rate=float(options.rate), horizon=float(options.horizon),
-                      compiled=options.compiled)
+    given = {name: float(getattr(options, name)) for name in ("rate", "horizon") if name in options.given}
+    lpg_values = dict(robot=options.robot, compiled=options.compiled, **given)
     if options.control:
         lpg_values["control"] = options.control
     nodes = [recorder, LpgNode(**params(**lpg_values)),
-             IkNode(**params(robot=options.robot, rate=float(options.rate))),
+             IkNode(**params(robot=options.robot, **{k: v for k, v in given.items() if k == "rate"})),
              VizNode(**params(robot=options.robot, scenario=options.scenario))]
     watcher = rclpy.create_node("serve")
     drain = IkDrain(watcher)
@@ -350,7 +365,7 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
         wait_recorded()
         # contact_sequence last, once the recorder records everyone else: a plan given at start is recorded
         nodes.append(ContactSequenceNode(**params(robot=options.robot, scenario=options.scenario, start_delay=1.0,
-                                                  horizon=float(options.horizon))))
+                                                  **{k: v for k, v in given.items() if k == "horizon"})))
         executor.add_node(nodes[-1])
         wait_recorded()
         _ready(options, bag)
@@ -372,6 +387,7 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
 def _ready(options: ServeOptions, bag: Path) -> None:
     live = f", live view ws://127.0.0.1:{options.live_port}" if options.live_port else ""
     mode = "one process" if options.single_process else "one process per node"
+    mode += f", parameters from {options.params_file}" if options.params_file else ""
     _say(f"ready for plans on /{TOPIC_PLAN} (robot {options.robot}, lpg {options.rate:g} Hz, horizon "
          f"{options.horizon:g} s, {options.control or 'config/ocp.yaml control'}, {mode}; bag {bag}{live}); "
          "answers on /lpg/status; Ctrl-C stops")
@@ -381,8 +397,12 @@ def parse_args(argv: list[str] | None = None) -> ServeOptions:
     """Options from the command line."""
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.serve", description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="talos", help="name in config/robots")
-    parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
-    parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
+    parser.add_argument("--rate", type=float, help=f"lpg tick rate [Hz] (default: the params file's, else "
+                        f"{DEFAULT_RATE:g})")
+    parser.add_argument("--horizon", type=float, help=f"receding horizon [s] (default: the params file's, else "
+                        f"{DEFAULT_HORIZON:g})")
+    parser.add_argument("--params-file", default="", help="ROS parameter YAML for every node (a flag given here "
+                        "overrides it)")
     parser.add_argument("--control", choices=("forces", "wrench"), default="",
                         help="OCP formulation (default: config/ocp.yaml's)")
     parser.add_argument("--bag", default="", help="bag folder (default bags/serve_<date>)")
@@ -397,8 +417,28 @@ def parse_args(argv: list[str] | None = None) -> ServeOptions:
         parser.error("--sim runs one process per node and needs --scenario (where the robot stands)")
     if not 0 <= args.live_port <= 65535:
         parser.error(f"--live-port {args.live_port} is not a port")
-    return ServeOptions(args.robot, args.rate, args.horizon, args.control, args.bag, args.single_process,
-                        args.scenario, args.sim, args.live_port, args.compiled, args.max_restarts)
+    if args.params_file and not Path(args.params_file).is_file():
+        parser.error(f"--params-file {args.params_file}: no such file")
+    given = frozenset(name for name in ("rate", "horizon") if getattr(args, name) is not None)
+    from_file = lpg_parameters_in(Path(args.params_file)) if args.params_file else {}
+    rate = args.rate if args.rate is not None else float(from_file.get("rate", DEFAULT_RATE))
+    horizon = args.horizon if args.horizon is not None else float(from_file.get("horizon", DEFAULT_HORIZON))
+    return ServeOptions(args.robot, rate, horizon, args.control, args.bag, args.single_process,
+                        args.scenario, args.sim, args.live_port, args.compiled, args.max_restarts,
+                        args.params_file, given)
+
+
+def lpg_parameters_in(path: Path) -> dict:
+    """The lpg node's parameters a ROS params file sets (keys ``lpg``, ``/lpg``,
+    ``/**/lpg`` or ``/**``, the more specific winning), for the options serve
+    itself needs (the sim's lead over the lpg, the ready line)."""
+    import yaml
+
+    data = yaml.safe_load(path.read_text()) or {}
+    found: dict = {}
+    for key in ("/**", "/**/lpg", "lpg", "/lpg"):
+        found.update((data.get(key) or {}).get("ros__parameters") or {})
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
