@@ -53,3 +53,43 @@ def test_a_missing_params_file_is_refused_at_once(capsys):
     with pytest.raises(SystemExit):
         parse_args(["--params-file", "/nonexistent/params.yaml"])
     assert "no such file" in capsys.readouterr().err
+
+
+class _FakeWatcher:
+    """The rclpy node the supervisor reports through, without ROS."""
+
+    def __init__(self) -> None:
+        self.published: list = []
+
+    def create_publisher(self, *_):
+        return type("Publisher", (), {"publish": lambda _, msg: self.published.append(msg)})()
+
+    def get_clock(self):
+        import rclpy.clock
+
+        return rclpy.clock.Clock()
+
+
+class _Dead:
+    returncode = -9
+
+    def poll(self) -> int:
+        return self.returncode
+
+
+def test_a_restarted_contact_sequence_does_not_admit_the_start_scenario_again(monkeypatch):
+    from centroidal_lpg.serve import Supervisor
+
+    watcher = _FakeWatcher()
+    supervisor = Supervisor(parse_args(["--scenario", "flat_walk"]), watcher)
+    spawned = []
+    monkeypatch.setattr(supervisor, "_spawn", lambda node: spawned.append(list(node.command)))
+    for node in supervisor.nodes:
+        node.process = _Dead() if node.name in ("contact_sequence", "viz") else type(
+            "Alive", (), {"poll": lambda _: None})()
+    supervisor.check()
+    restarted = {command[2]: command for command in spawned}
+    # the walk ran already: admitted again, it would restart from its first stance
+    assert "--scenario" not in restarted["centroidal_lpg.nodes.contact_sequence_node"]
+    assert "flat_walk" in restarted["centroidal_lpg.nodes.viz_node"]  # the viz still draws its terrain
+    assert [m.error_reason for m in watcher.published] == ["node_died", "node_died"]

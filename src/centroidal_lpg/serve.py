@@ -214,6 +214,10 @@ class Supervisor:
             if node.name == "recorder":  # a new bag: the old one keeps what it recorded
                 self.bags.append(fresh_bag_path(self.options.bag_path()))
                 node.command[node.command.index("--bag") + 1] = str(self.bags[-1])
+            if node.name == "contact_sequence" and "--scenario" in node.command:
+                # the start plan ran already: admitted again it would restart the walk from its first stance
+                at = node.command.index("--scenario")
+                del node.command[at:at + 2]
             try:
                 self._spawn(node)
                 _say(f"node {node.name} restarted")
