@@ -11,7 +11,7 @@ cone_smoothing: 1.0e-2           # epsilon of the smooth cones [weight units]
 # cost weights (>= 0); the robot's weight m g is the unit of forces
 weight_com_acceleration: 10.0    # ||ddc||^2
 weight_angular_momentum_rate: 10.0  # ||dL/m||^2
-weight_angular_momentum: 0.0     # ||L/m||^2 (Table II: 10)
+weight_angular_momentum: 10.0    # ||L/m||^2 (Table II: 10): keeps L near 0 inside its bound (docs/ocp.md)
 weight_proxy: 1.0                # -sum log p(c) (Table II: 10; at 10 the flat walk's receding
                                  # horizon squats to a 0.64 m CoM: OcpSettings.weight_proxy)
 weight_force_regularization: 1.0e-2  # sum ||f||^2 (forces only)
@@ -28,6 +28,8 @@ keep_total_duration: false
 landing_ramp_s: 0.1              # a landing contact's force ramps in from 0 over this time [s]
 # plans a robot can follow (docs/ocp.md)
 friction_margin: 0.1             # every cone uses mu_eff = (1 - margin) mu of the plan's mu
+max_body_rate: 0.3               # omega_max [rad/s]: ||L|| <= lambda_max(I_G) omega_max; null: no bound
+rest_centred: true               # the rest penalty also centres the CoM over the final feet
 # solver
 solver: fatrop                   # `ipopt`
 max_iterations: 200

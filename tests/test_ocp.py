@@ -379,18 +379,22 @@ def test_an_ocp_rejects_contacts_of_effectors_it_was_not_built_for(robot, sequen
         CentroidalOcp(robot, OcpSettings(control="wrench"), 4, effectors=["tail"])
 
 
-def test_angular_momentum_weight_is_the_trapezoid_of_l_and_lowers_it(robot, sequence, wrench_solution):
-    """The ||L/m||^2 term (paper's l_x: a state regulariser) is 0 by default; weighted, its value
-    is the trapezoid over the shooting nodes and the optimum carries less angular momentum."""
-    assert wrench_solution.cost_terms["angular_momentum"] == 0.0
+def test_angular_momentum_weight_is_the_trapezoid_of_l_and_lowers_it(robot, sequence):
+    """The ||L/m||^2 term (paper's l_x: a state regulariser) is 0 at weight 0; weighted, its value
+    is the trapezoid over the shooting nodes and the optimum carries less angular momentum
+    (without the max_body_rate bound, which would cap both)."""
+    unweighted = CentroidalOcp(robot, OcpSettings(control="wrench", weight_angular_momentum=0.0, max_body_rate=None),
+                               INTERVALS).solve(sequence)
+    assert unweighted.converged and unweighted.cost_terms["angular_momentum"] == 0.0
     weight = 100.0
-    ocp = CentroidalOcp(robot, OcpSettings(control="wrench", weight_angular_momentum=weight), INTERVALS)
+    ocp = CentroidalOcp(robot, OcpSettings(control="wrench", weight_angular_momentum=weight, max_body_rate=None),
+                        INTERVALS)
     solution = ocp.solve(sequence)
     assert solution.converged
     trajectory = solution.trajectory
     squared = np.sum((trajectory.angular_momentum / trajectory.mass) ** 2, axis=1)
     trapezoid = weight * np.sum(np.diff(trajectory.times) * (squared[:-1] + squared[1:]) / 2)
     assert solution.cost_terms["angular_momentum"] == pytest.approx(trapezoid, rel=1e-9)
-    before = np.abs(wrench_solution.trajectory.angular_momentum).max()
+    before = np.abs(unweighted.trajectory.angular_momentum).max()
     assert np.abs(trajectory.angular_momentum).max() < 0.8 * before
     _check_common(solution, robot, sequence)

@@ -136,11 +136,13 @@ def _ik_settings() -> "IkSettings":
 
 def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned",
                          **weights: float):
-    """OcpSettings of a formulation (FWC, CWC or LWC); ``weights`` are OcpSettings' ``weight_*``."""
+    """OcpSettings of a formulation (FWC, CWC or LWC); ``weights`` are OcpSettings' ``weight_*``
+    (or any other of its fields)."""
     from ..ocp import OcpSettings
 
-    # Table II as measured: the full friction cones (the paper's, and the stored records')
-    weights = {"friction_margin": 0.0, **weights}
+    # Table II as measured (the paper's problem, and the stored records'): full friction
+    # cones, no angular-momentum bound, the rest where the motion stops
+    weights = {"friction_margin": 0.0, "max_body_rate": None, "rest_centred": False, **weights}
     if name == "FWC":
         return OcpSettings(control="forces", tolerance=tolerance, solver=solver, **weights)
     if name == "CWC":

@@ -24,8 +24,11 @@ Transcription (paper Sec. V-B):
 
 Constraints: continuity (gaps), x(0) = x0, cones at every node (Lorentz
 cones of the point forces, or the quadratic CWC of the phases around the
-node), zero force for contacts that are not active on both sides of a node,
-and rest (dc = 0, L = 0) from the end of the sequence on (eq. 20e).
+node; every cone with mu_eff = (1 - friction_margin) mu), zero force for
+contacts that are not active on both sides of a node, ||L|| <= L_max at every
+node but the first (``angular_momentum_limit``), and rest (dc = 0, L = 0,
+with ``rest_centred`` the CoM over the final feet) from the end of the
+sequence on (eq. 20e).
 
 Which contacts a node has: those of its phase, ``ShootingGrid.phase_of_node``
 (a switch node belongs to the phase it starts, the rule of
@@ -172,6 +175,30 @@ def standing_com(phase: ContactPhase, height: float) -> np.ndarray:
     return centre + np.array([0.0, 0.0, height])
 
 
+def composite_inertia(robot: RobotModel) -> np.ndarray:
+    """The robot's locked (composite rigid-body) inertia about its CoM in its
+    reference posture [kg m^2], shape (3, 3) (Pinocchio ``ccrba``)."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.ccrba(robot.model, data, robot.q_reference, np.zeros(robot.model.nv))
+    return np.array(data.Ig.inertia)
+
+
+def angular_momentum_limit(robot: RobotModel, settings: OcpSettings) -> float | None:
+    """L_max = lambda_max(I_G) omega_max [kg m^2/s] of the bound ||L|| <= L_max
+    (``OcpSettings.max_body_rate``); None without a bound."""
+    if settings.max_body_rate is None:
+        return None
+    return float(np.linalg.eigvalsh(composite_inertia(robot))[-1] * settings.max_body_rate)
+
+
+def rest_centre(sequence: ContactSequence) -> np.ndarray:
+    """Where the CoM rests horizontally after the sequence [m], shape (2,): the
+    mean of the final phase's foot positions (``standing_com``)."""
+    return standing_com(sequence.phases[-1], 0.0)[:2]
+
+
 def initial_state(sequence: ContactSequence, robot: RobotModel) -> np.ndarray:
     """At-rest state above the first phase's contacts: (c, 0, 0), shape (9,)."""
     x0 = np.zeros(STATE_SIZE)
@@ -222,6 +249,7 @@ class CentroidalOcp:
         self.stage_state_size = STATE_SIZE + 6 + self.durations + self.keep_total
         self.control_size = self.force_size + 6 + self.durations
         self.proxy = load_proxy(robot) if settings.weight_proxy > 0 else None
+        self.momentum_limit = angular_momentum_limit(robot, settings)
         # per phase (cones: never cleared, a tuned one costs ~80 ms), per phase and window reference, ...
         self._cone_cache = _IdentityCache(capacity=None)
         self._exact_cones: dict[bytes, object] = {}
@@ -257,12 +285,13 @@ class CentroidalOcp:
     def node_parameter_size(self) -> int:
         """Per node: forces: point positions - r (3P), per effector normal,
         mu and activity; wrench: two CWC slots (D, M) and null-space rows;
-        last, the rest flag (1 from the end of the sequence on)."""
+        last, the CoM's horizontal rest position (x, y) [m] and the rest flag
+        (1 from the end of the sequence on)."""
         if self.settings.control == "forces":
-            return 3 * self.point_count + 5 * len(self.slots) + 1
+            return 3 * self.point_count + 5 * len(self.slots) + 3
         if self.settings.wrench_cone == "linear":
-            return 2 * 6 * self.settings.linear_cone_rows + 1
-        return 2 * (6 + 36) + 36 + 1
+            return 2 * 6 * self.settings.linear_cone_rows + 3
+        return 2 * (6 + 36) + 36 + 3
 
     @cached_property
     def null_row_count(self) -> int:
@@ -283,9 +312,15 @@ class CentroidalOcp:
         return 4 + self.null_row_count
 
     @property
+    def momentum_rows(self) -> int:
+        """1 with an angular-momentum bound (its row ||L||^2 / L_max^2 <= 1), else 0."""
+        return int(self.momentum_limit is not None)
+
+    @property
     def node_constraint_size(self) -> int:
-        """Path constraints at one node: the contacts', then the time scale's bounds."""
-        return self.contact_constraint_size + self.durations
+        """Path constraints at one node: the contacts', the angular momentum's
+        bound, then the time scale's bounds."""
+        return self.contact_constraint_size + self.momentum_rows + self.durations
 
     def _node_equality_mask(self) -> list[bool]:
         if self.settings.control == "forces":
@@ -294,6 +329,7 @@ class CentroidalOcp:
             mask = [False] * (2 * self.settings.linear_cone_rows)
         else:
             mask = [False] * 4 + [True] * self.null_row_count
+        mask += [False] * self.momentum_rows
         if self.durations:
             low, high = self.settings.duration_bounds
             mask.append(low == high)  # equal bounds as an inequality leave an interior point no interior
@@ -387,6 +423,10 @@ class CentroidalOcp:
         p_node = ca.SX.sym("p_node", self.node_parameter_size)
         forces = ca.SX.sym("f", nf)
         path = self._path_expression(X[9:15], forces, p_node)
+        if self.momentum_limit is not None:
+            # squared, so smooth at L = 0; scaled to 1 at the bound for the solver's tolerance
+            limit = self.momentum_limit / self.robot.mass
+            path = ca.vertcat(path, ca.sumsqr(X[6:9]) / limit**2)
         if self.durations:
             path = ca.vertcat(path, X[nx + 6])
         self.node_constraints = ca.Function("path", [X, forces, p_node], [path])
@@ -463,10 +503,15 @@ class CentroidalOcp:
 
     def rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
         """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
-        on (dc, L/m, ddc) at the flagged nodes (equal bounds would leave an
-        interior-point solver no interior)."""
+        on (dc [m/s], L/m [m^2/s], ddc [m/s^2]) at the flagged nodes (equal
+        bounds would leave an interior-point solver no interior) and, with
+        ``rest_centred``, on the CoM's horizontal distance [m] to the node's
+        rest position (``rest_centre``)."""
         acceleration = G0 * X[9:12] + ca.DM([0.0, 0.0, -G0])
-        return self.settings.weight_rest * p_node[-1] * (ca.sumsqr(X[3:9]) + ca.sumsqr(acceleration))
+        penalty = ca.sumsqr(X[3:9]) + ca.sumsqr(acceleration)
+        if self.settings.rest_centred:
+            penalty += ca.sumsqr(X[0:2] - p_node[-3:-1])
+        return self.settings.weight_rest * p_node[-1] * penalty
 
     def proxy_cost(self, com: ca.SX, p_int: ca.SX) -> ca.SX:
         """Integrand of the proxy term, -log p(c | the interval's contacts)."""
@@ -638,8 +683,11 @@ class CentroidalOcp:
             ubg[rows[:size]] = upper
             if fractions and self.settings.control == "forces":
                 self._ramp_forces(k, fractions, rows, P_node, lbg, ubg)
+            if self.momentum_rows:  # node 0 is x0's: a measured state may exceed the bound
+                lbg[rows[size]], ubg[rows[size]] = -INF, 1.0 if k > 0 else INF
             if self.durations:
                 lbg[rows[-1]], ubg[rows[-1]] = self.settings.duration_bounds
+        P_node[-3:-1, grid.at_rest_from:] = rest_centre(sequence)[:, None]
         P_node[-1, grid.at_rest_from:] = 1.0
         p = np.concatenate([x0, P_int.reshape(-1, order="F"), P_node.reshape(-1, order="F")])
         return p, lbx, ubx, lbg, ubg

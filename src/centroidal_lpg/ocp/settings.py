@@ -41,8 +41,11 @@ class OcpSettings:
         weight_com_acceleration: w_c in w_c ||ddc||^2 [s^4/m^2 per s].
         weight_angular_momentum_rate: w_L in w_L ||dL/m||^2 (per unit mass).
         weight_angular_momentum: Weight of ||L/m||^2 [s/m^4 per s] (trapezoid
-            on each interval): the rate term alone lets L build up. Table II
-            uses 10 (``DebrisConfig.weight_angular_momentum``).
+            on each interval): the rate term alone lets L build up (the cost
+            is nearly flat along L: at 0 the handrail climb drifted to 50-94
+            kg m^2/s, and with only the ``max_body_rate`` bound it sat near
+            the bound, median 3.9 kg m^2/s; at 10, 1.2). 10, as Table II
+            (``DebrisConfig.weight_angular_momentum``).
         weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy). Table II
             uses 10 (``DebrisConfig.weight_proxy``), not the default: TALOS's
             learned density over double support has a local maximum at CoM
@@ -124,6 +127,25 @@ class OcpSettings:
             robot's force tracking and the contacts' real mu both err, and at
             0 the planned forces sat on the cone's edge (|f_t| / (mu f_n) =
             1.000 on every scenario).
+        max_body_rate: omega_max [rad/s] of the angular-momentum bound
+            ||L|| <= L_max = lambda_max(I_G) omega_max at every node but the
+            first (fixed by x0), I_G the robot's composite (locked) inertia
+            about its CoM in its reference posture (Pinocchio ``ccrba``; TALOS:
+            lambda_max = 16.3 kg m^2); ``None``: no bound. L_max is the
+            momentum of the whole robot, frozen in its reference posture,
+            turning at omega_max about its principal axis of largest inertia:
+            bounding the norm keeps it independent of the robot's heading
+            (about the vertical, whose inertia is 3.7 kg m^2 for TALOS, it
+            allows 4.5 omega_max). 0.3 rad/s (TALOS: L_max = 4.9 kg m^2/s):
+            without a bound the handrail climb carried up to 50-94 kg m^2/s;
+            0.5 rad/s solved the same (docs/ocp.md).
+        rest_centred: The at-rest penalty (``weight_rest``) also pulls the
+            CoM's horizontal position onto the centre of the final phase's
+            feet (the mean of their positions; every contact's if it has no
+            foot), so the robot ends at rest on both feet evenly, not
+            wherever the motion stopped (at 10-11 cm from the centre, with
+            86-92 % of the weight on one foot, on the flat walk without it).
+            A term of the rest penalty in [m^2], weighted by ``weight_rest``.
         landing_ramp_s: Time [s] over which a landing contact's force ramps
             in from 0 at its touch-down (the OCP module docstring: at a node
             tau [s] after the touch-down it carries at most rho = tau /
@@ -137,7 +159,7 @@ class OcpSettings:
     control: str = "wrench"
     weight_com_acceleration: float = 10.0
     weight_angular_momentum_rate: float = 10.0
-    weight_angular_momentum: float = 0.0
+    weight_angular_momentum: float = 10.0
     weight_proxy: float = 1.0
     weight_force_regularization: float = 1e-2
     weight_control_rate: float = 1e-3
@@ -161,6 +183,8 @@ class OcpSettings:
     keep_total_duration: bool = False
     landing_ramp_s: float = 0.1
     friction_margin: float = 0.1
+    max_body_rate: float | None = 0.3
+    rest_centred: bool = True
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -196,6 +220,9 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "landing_ramp_s", f"{self.landing_ramp_s!r} is not a finite time >= 0")
         if not (_is_number(self.friction_margin) and 0.0 <= self.friction_margin < 1.0):
             raise ConfigError("OcpSettings", "friction_margin", f"{self.friction_margin!r} is not in [0, 1)")
+        if self.max_body_rate is not None and not (_is_number(self.max_body_rate)
+                                                   and 0.0 < self.max_body_rate < float("inf")):
+            raise ConfigError("OcpSettings", "max_body_rate", f"{self.max_body_rate!r} is not a positive rate")
         if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
