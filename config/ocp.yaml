@@ -35,5 +35,5 @@ solver: fatrop                   # `ipopt`
 max_iterations: 200
 tolerance: 1.0e-4
 barrier_init: null               # null: OcpSettings.initial_barrier (3e-3 forces/fatrop, else 1e-3)
-barrier_init_warm: 1.0e-5
+barrier_init_warm: null          # null: OcpSettings.warm_barrier (1e-3 forces/fatrop, else 1e-5)
 compiled: false                  # C-compiled NLP functions (the nodes' `compiled` parameter)

@@ -498,7 +498,7 @@ class CentroidalOcp:
         receding horizon needs it)."""
         if self._warm_solver is None:
             self._warm_solver = ca.nlpsol("centroidal_ocp_warm", self.settings.solver, self._nlp,
-                                          self._solver_options(self.settings.barrier_init_warm))
+                                          self._solver_options(self.settings.warm_barrier))
         return self._warm_solver
 
     def rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:

@@ -95,9 +95,7 @@ class OcpSettings:
             they converge in 15 and 18 iterations, gaps 3e-10 and 8e-10, costs
             within 0.1 % of the 1e-6 iterate.
         barrier_init_warm: The same for warm-started solves (receding
-            horizon): the shifted iterate is nearly optimal, and on the flat
-            walk's 2 s windows 1e-5 took 5 iterations where 1e-3 took 7;
-            1e-6 stalled on some windows (97 iterations).
+            horizon); ``None`` for the measured default (``warm_barrier``).
         compiled: Evaluate the NLP's functions (Hessian of the Lagrangian,
             Jacobians) as C compiled once per problem size and cached
             (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
@@ -177,7 +175,7 @@ class OcpSettings:
     max_iterations: int = 200
     tolerance: float = 1e-4
     barrier_init: float | None = None
-    barrier_init_warm: float = 1e-5
+    barrier_init_warm: float | None = None
     compiled: bool = False
     duration_bounds: tuple[float, float] | None = None
     keep_total_duration: bool = False
@@ -226,6 +224,10 @@ class OcpSettings:
         if self.barrier_init is not None and not (_is_number(self.barrier_init)
                                                   and 0.0 < self.barrier_init < float("inf")):
             raise ConfigError("OcpSettings", "barrier_init", f"{self.barrier_init!r} is not a positive number")
+        if self.barrier_init_warm is not None and not (_is_number(self.barrier_init_warm)
+                                                       and 0.0 < self.barrier_init_warm < float("inf")):
+            raise ConfigError("OcpSettings", "barrier_init_warm",
+                              f"{self.barrier_init_warm!r} is not a positive number")
 
     @property
     def initial_barrier(self) -> float:
@@ -241,6 +243,18 @@ class OcpSettings:
         if self.barrier_init is not None:
             return self.barrier_init
         return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
+
+    @property
+    def warm_barrier(self) -> float:
+        """``barrier_init_warm``, or by default 1e-5, and 1e-3 for forces with
+        fatrop. Wrench: on the flat walk's 2 s windows 1e-5 took 5 iterations
+        where 1e-3 took 7; 1e-6 stalled on some windows (97 iterations).
+        Forces on fatrop: at 1e-5, 163 of the flat walk's 640 ticks at 100 Hz
+        failed (fatrop status 1) and the rest took 32 iterations (p50); at 1e-3,
+        3 failed, same p50 (docs/ocp.md, receding horizon with point forces)."""
+        if self.barrier_init_warm is not None:
+            return self.barrier_init_warm
+        return 1e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-5
 
     def effective_friction(self, mu: float | np.ndarray) -> float | np.ndarray:
         """mu_eff = (1 - ``friction_margin``) mu [-]: the friction of every
