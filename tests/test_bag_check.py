@@ -287,8 +287,5 @@ def test_real_run_passes(real_run, name):
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(strict=True, reason="lift-off at a horizon's end: the OCP's last node has no interval after "
-                   "it, so a window ending at a lift-off keeps the lifting foot's force at that instant (593 N "
-                   "on the left sole at t = 1.0 s here) although the plan has it swinging from then on")
 def test_real_run_has_no_force_on_a_lifting_foot(real_run):
     assert real_run["swing_force"].status == "pass", real_run["swing_force"]

@@ -34,18 +34,23 @@ class ShootingGrid:
         at_rest_from: Index of the first node at or after the end of the
             sequence (the robot is at rest from there on), or N+1 if the
             sequence ends after the window.
+        last_node_phase: Phase index of the last node, by the same rule as
+            the others: the phase that starts there when the window ends on
+            a switch (a foot lifting off there carries no force at it), else
+            the last interval's.
     """
 
     times: np.ndarray
     phase_of_interval: np.ndarray
     at_rest_from: int
+    last_node_phase: int
 
     @property
     def phase_of_node(self) -> np.ndarray:
         """Phase index of each node, shape (N+1,): the phase of the interval
         that starts at the node (a switch node belongs to the phase it
-        starts), the last interval's for the last node."""
-        return np.append(self.phase_of_interval, self.phase_of_interval[-1])
+        starts), ``last_node_phase`` for the last node."""
+        return np.append(self.phase_of_interval, self.last_node_phase)
 
     @property
     def durations(self) -> np.ndarray:
@@ -103,4 +108,6 @@ def build_grid(sequence: ContactSequence, t0: float, horizon: float, intervals: 
     duration = sequence.duration
     at_rest = np.nonzero(times >= duration - MIN_PIECE)[0]
     at_rest_from = int(at_rest[0]) if len(at_rest) else len(times)
-    return ShootingGrid(times, phase_of_interval, at_rest_from)
+    # the time rule; never a phase before the last interval's (a window ending in a merged piece)
+    last_node_phase = max(int(phase_of_interval[-1]), sequence.phase_index_at(float(times[-1])))
+    return ShootingGrid(times, phase_of_interval, at_rest_from, last_node_phase)

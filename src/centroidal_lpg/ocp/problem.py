@@ -24,8 +24,9 @@ Transcription (paper Sec. V-B):
 
 Constraints: continuity (gaps), x(0) = x0, cones at every node (Lorentz
 cones of the point forces, or the quadratic CWC of the phases around the
-node; every cone with mu_eff = (1 - friction_margin) mu), zero force for
-contacts that are not active on both sides of a node, ||L|| <= L_max at every
+node, for the last node also the phase that starts there when the window
+ends on a switch; every cone with mu_eff = (1 - friction_margin) mu), zero
+force for contacts that are not active on both sides of a node, ||L|| <= L_max at every
 node but the first (``angular_momentum_limit``), and rest (dc = 0, L = 0,
 with ``rest_centred`` the CoM over the final feet) from the end of the
 sequence on (eq. 20e).
@@ -671,6 +672,9 @@ class CentroidalOcp:
         node_phases = grid.phase_of_node
         for k in range(N + 1):
             neighbours = tuple(phases[i] for i in (k - 1, k) if 0 <= i < N)
+            if k == N and node_phases[N] != grid.phase_of_interval[N - 1]:
+                # a window ending on a switch: its last node belongs to the phase that starts there too
+                neighbours += (sequence.phases[node_phases[N]],)
             fractions = self.node_fractions(sequence, grid, k)
             if fractions and self.settings.control == "wrench":
                 stance = self._stance_phase(sequence, int(node_phases[k]), fractions)
