@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from centroidal_lpg.contacts import ContactPatch, Step, expand_steps
+from centroidal_lpg.contacts import PHASE_TIME_TOLERANCE, ContactPatch, Step, expand_steps
 from centroidal_lpg.trajectory import CentroidalState
 from wb_ik.sim import ControllerSettings, TrackingController, WholeBodyReference, build_mujoco_robot
 from wb_ik.sim.controller import standing_forces
@@ -74,7 +74,11 @@ def test_qp_torques_satisfy_dynamics_and_cones(robot, preset):
 def test_plan_reference_swing_and_contacts(robot):
     """During the swing the free foot gets a target that leaves the lift-off
     placement and reaches the touch-down placement at rest; outside it every
-    foot is a contact and the centroidal reference is the plan's."""
+    foot is a contact and the centroidal reference is the plan's. The
+    boundaries follow the pipeline's one rule (contacts.PHASE_TIME_TOLERANCE):
+    the lifting foot is no longer a contact at its lift-off, the landing foot
+    is a contact from its touch-down, and a time within the tolerance before
+    the touch-down is at it."""
     sequence = one_step_sequence()
     trajectory = quasi_static_reference(robot, sequence)
     reference = PlanReference(robot, sequence, trajectory)
@@ -83,12 +87,18 @@ def test_plan_reference_swing_and_contacts(robot):
     assert during.contacts == ("left_sole",)
     assert set(during.effector_targets) == {"right_sole"}
     assert during.effector_targets["right_sole"].position[2] >= 0.05 - 1e-9
+    last_swing_time = touch_down - 2 * PHASE_TIME_TOLERANCE  # the swing's last time outside the tolerance
     for time, patch in ((lift_off, sequence.phases[0].contact("right_sole")),
-                        (touch_down - 1e-9, sequence.phases[2].contact("right_sole"))):
-        target = reference.at(time).effector_targets["right_sole"]
+                        (last_swing_time, sequence.phases[2].contact("right_sole"))):
+        at = reference.at(time)
+        assert at.contacts == ("left_sole",)
+        target = at.effector_targets["right_sole"]
         np.testing.assert_allclose(target.position, patch.position_world, atol=1e-6)
         np.testing.assert_allclose(target.velocity, 0.0, atol=1e-5)
         np.testing.assert_allclose(target.rotation, patch.rotation_world, atol=1e-9)
+    for time in (touch_down - 1e-9, touch_down):  # at the touch-down by the one rule
+        at = reference.at(time)
+        assert set(at.contacts) == {"left_sole", "right_sole"} and not at.effector_targets
     after = reference.at(touch_down + 0.1)
     assert set(after.contacts) == {"left_sole", "right_sole"} and not after.effector_targets
     np.testing.assert_allclose(after.centroidal.com, trajectory.state_at(touch_down + 0.1).com)

@@ -105,7 +105,7 @@ class PlanReference:
 
     def at(self, time: float) -> WholeBodyReference:
         """Reference at sequence time ``time`` [s]."""
-        phase = self.sequence.phase_at(min(time, self.sequence.duration - 1e-9))
+        phase = self.sequence.phase_at(time)  # the pipeline's one boundary rule; the last phase after the end
         contacts = tuple(c.effector for c in phase.contacts if c.effector in self.robot.frame_ids)
         centroidal = self.trajectory.state_at(time)
         forces = {c: centroidal.contact_forces[c] for c in contacts if c in centroidal.contact_forces}
