@@ -259,10 +259,10 @@ class IkNode(CountingNode):
                     break
         except IkError as error:
             ok, why = False, str(error)
-        self.steps += 1
         if not ok:
             self.ik.q, self.ik.v = q, v  # hold: a failed step's state is no place to go on from
             self._failed(msg, time_s, f"IK step failed at plan time {reference.time:.3f} s: {why}")
+            self.steps += 1
             return
         self._failing_since_s = None
         loads = contact_loads(self.robot, self.ik.schedule(self.sequence), reference.time, reference)
@@ -270,6 +270,7 @@ class IkNode(CountingNode):
         if not dynamics.feasible:
             self._infeasible(msg, time_s, reference.time, dynamics)
         self._publish(msg, q, v, a, reference, dynamics)
+        self.steps += 1  # last: a runner that waits for the steps then finds their outputs published
 
     def _infeasible(self, msg: CentroidalStateMsg, time_s: float, plan_time_s: float,
                     dynamics: DynamicsResult) -> None:
