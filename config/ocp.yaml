@@ -36,4 +36,5 @@ max_iterations: 200
 tolerance: 1.0e-4
 barrier_init: null               # null: OcpSettings.initial_barrier (3e-3 forces/fatrop, else 1e-3)
 barrier_init_warm: null          # null: OcpSettings.warm_barrier (1e-3 forces/fatrop, else 1e-5)
+solver_warm: null                # warm-started solves (receding horizon); null: ipopt for forces, else `solver`
 compiled: false                  # C-compiled NLP functions (the nodes' `compiled` parameter)

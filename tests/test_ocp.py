@@ -314,14 +314,20 @@ def test_default_barrier_depends_on_control_and_solver():
             OcpSettings(barrier_init=bad)
 
 
-def test_default_warm_barrier_depends_on_control_and_solver():
+def test_default_warm_solver_and_barrier_depend_on_control_and_solver():
+    assert OcpSettings(control="wrench").warm_solver_name == "fatrop"
+    assert OcpSettings(control="wrench", solver="ipopt").warm_solver_name == "ipopt"
+    assert OcpSettings(control="forces").warm_solver_name == "ipopt"
+    assert OcpSettings(control="forces", solver_warm="fatrop").warm_solver_name == "fatrop"
     assert OcpSettings(control="wrench").warm_barrier == 1e-5
-    assert OcpSettings(control="forces").warm_barrier == 1e-3
-    assert OcpSettings(control="forces", solver="ipopt").warm_barrier == 1e-5
+    assert OcpSettings(control="forces").warm_barrier == 1e-5
+    assert OcpSettings(control="forces", solver_warm="fatrop").warm_barrier == 1e-3
     assert OcpSettings(control="wrench", barrier_init_warm=1e-4).warm_barrier == 1e-4
     for bad in (0.0, -1e-3, float("nan"), "1e-3", True):
         with pytest.raises(ConfigError, match="barrier_init_warm"):
             OcpSettings(barrier_init_warm=bad)
+    with pytest.raises(ConfigError, match="solver_warm"):
+        OcpSettings(solver_warm="sqp")
 
 
 def test_cwc_alpha_is_a_number_in_0_1_or_tuned():

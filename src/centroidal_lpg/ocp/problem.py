@@ -94,6 +94,9 @@ if TYPE_CHECKING:
     from ..cwc.dual_newton import PaddedNewton
 
 INF = np.inf
+WARM_START_PUSH = 1e-9
+"""ipopt's warm_start_*_push / _frac: how far a warm start is moved off its
+bounds and its multipliers off 0 [-]; 1e-9 keeps the shifted iterate."""
 
 
 @dataclass(frozen=True)
@@ -478,28 +481,40 @@ class CentroidalOcp:
         p = ca.vertcat(x_init, ca.vec(P_int), ca.vec(P_node))
 
         self.variable_size, self.constraint_size, self.parameter_size = w.numel(), g.numel(), p.numel()
-        self.terms_function = ca.Function("terms", [w, p], [total_terms])
+        self._terms = ca.Function("terms", [w, p], [total_terms])
         self._equality = equality
         self._index_layout()
-        nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
-        self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.initial_barrier))
-        if s.compiled:
-            hessian = structured_hessian(self, w, p, nlp["f"], g, self.solver.get_function("nlp_hess_l"))
-            jacobian = structured_jacobian(self, w, p, g, self.solver.get_function("nlp_jac_g"))
-            library = compiled_library(self.solver, f"centroidal_ocp_{s.solver}", [hessian, jacobian, self.terms_function])
-            nlp = str(library)
-            self.solver = ca.nlpsol("centroidal_ocp", s.solver, nlp, self._solver_options(s.initial_barrier))
-            self.terms_function = ca.external("terms", nlp)
-        self._nlp = nlp
+        self._symbolic_nlp = {"x": w, "p": p, "f": ca.sum1(total_terms), "g": g}
+        self._nlps: dict[str, dict | str] = {}
+        self.solver = self._nlpsol("centroidal_ocp", s.solver, s.initial_barrier)
+        self.terms_function = ca.external("terms", self._nlps[s.solver]) if s.compiled else self._terms
         self._warm_solver: ca.Function | None = None
+
+    def _nlpsol(self, name: str, plugin: str, barrier_init: float, warm: bool = False) -> ca.Function:
+        """An nlpsol of the problem for ``plugin``; compiled, on that plugin's
+        library, built on first use (the Hessian's outputs differ between
+        plugins: ipopt takes its upper triangle, fatrop the Lagrangian's
+        gradient and the full Hessian)."""
+        nlp = self._nlps.get(plugin)
+        if nlp is None:
+            nlp = self._symbolic_nlp
+            if self.settings.compiled:
+                template = ca.nlpsol("centroidal_ocp", plugin, nlp, self._solver_options(plugin, barrier_init))
+                w, p, f, g = (nlp[key] for key in ("x", "p", "f", "g"))
+                hessian = structured_hessian(self, w, p, f, g, template.get_function("nlp_hess_l"))
+                jacobian = structured_jacobian(self, w, p, g, template.get_function("nlp_jac_g"))
+                nlp = str(compiled_library(template, f"centroidal_ocp_{plugin}", [hessian, jacobian, self._terms]))
+            self._nlps[plugin] = nlp
+        return ca.nlpsol(name, plugin, nlp, self._solver_options(plugin, barrier_init, warm))
 
     @property
     def warm_solver(self) -> ca.Function:
-        """The solver with the warm-start barrier (built on first use: only
-        receding horizon needs it)."""
+        """The solver of warm-started solves (``OcpSettings.warm_solver_name``,
+        its barrier ``warm_barrier``; built on first use: only receding
+        horizon needs it)."""
         if self._warm_solver is None:
-            self._warm_solver = ca.nlpsol("centroidal_ocp_warm", self.settings.solver, self._nlp,
-                                          self._solver_options(self.settings.warm_barrier))
+            self._warm_solver = self._nlpsol("centroidal_ocp_warm", self.settings.warm_solver_name,
+                                             self.settings.warm_barrier, warm=True)
         return self._warm_solver
 
     def rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
@@ -595,15 +610,21 @@ class CentroidalOcp:
         self.gap_rows = np.concatenate(gap_rows)
         self.stage_path_sizes = [nx + self.keep_total + nc] + [nc] * (N - 1) + [nc + self.keep_total]
 
-    def _solver_options(self, barrier_init: float) -> dict:
+    def _solver_options(self, plugin: str, barrier_init: float, warm: bool = False) -> dict:
         s = self.settings
         common = {"expand": not s.compiled, "print_time": False}
-        if s.solver == "ipopt":
-            return {**common, "ipopt": {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
-                                        "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": barrier_init,
-                                        # AMD ordering: the LWC's ~1e5 facet rows factor in half the time
-                                        # of the default's (debris, 19 iterations: 5.0 s vs 9.3 s), others alike
-                                        "mumps_pivot_order": 0, "sb": "yes"}}
+        if plugin == "ipopt":
+            options = {"print_level": 0, "max_iter": s.max_iterations, "tol": s.tolerance,
+                       "constr_viol_tol": s.tolerance, "mu_strategy": "monotone", "mu_init": barrier_init,
+                       # AMD ordering: the LWC's ~1e5 facet rows factor in half the time
+                       # of the default's (debris, 19 iterations: 5.0 s vs 9.3 s), others alike
+                       "mumps_pivot_order": 0, "sb": "yes"}
+            if warm:
+                # start from the shifted primal and dual iterate as it is (shift_duals): pushing
+                # it off its active bounds would undo the warm start
+                options.update({"warm_start_init_point": "yes", **{f"warm_start_{name}": WARM_START_PUSH for name in (
+                    "bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac", "mult_bound_push")}})
+            return {**common, "ipopt": options}
         return {**common, "structure_detection": "manual", "N": self.intervals,
                 "nx": [self.stage_state_size] * (self.intervals + 1),
                 "nu": [self.control_size] * self.intervals + [self.force_size],
@@ -986,6 +1007,8 @@ class CentroidalOcp:
         if warm_start is not None:
             guess = self.shift(warm_start, grid, reference)
             lam = warm_start.dual_g if grid is warm_start.grid else None
+            if lam is None and self.settings.warm_solver_name == "ipopt":  # fatrop ignores them
+                lam = self.shift_duals(warm_start, grid)
         else:
             guess = self.initial_guess(sequence, grid, x0)
             lam = None
@@ -1006,12 +1029,16 @@ class CentroidalOcp:
 
         def term_values() -> dict[str, float]:
             return dict(zip(names, np.asarray(terms_function(primal, p)).ravel().tolist()))
+        output_start = time.perf_counter()
+        # on the grid and sequence the parameters were set from: a node's
+        # landing fractions, hence its force blend (wrench) or activities
+        # (forces), are the ones its constraints enforced
+        trajectory = self.trajectory(sequence, grid, primal)
+        timings["trajectory_s"] = time.perf_counter() - output_start
         solved_sequence = sequence
         if self.durations:
             grid, solved_sequence = self.retime(sequence, grid, primal)
-        output_start = time.perf_counter()
-        trajectory = self.trajectory(sequence, grid, primal)
-        timings["trajectory_s"] = time.perf_counter() - output_start
+            trajectory = replace(trajectory, times=grid.times.copy())
         nodes = np.hstack([primal[self.wrench_index], primal[self.force_index]])
         status = str(stats.get("return_status", "unknown"))
         converged = bool(stats.get("success", False)) and trajectory.is_finite()
@@ -1055,6 +1082,33 @@ class CentroidalOcp:
         guess[self.next_wrench_index] = guess[self.wrench_index[1:]]
         guess[self.scale_index] = 1.0
         return guess
+
+    def shift_duals(self, previous: OcpSolution, grid: ShootingGrid) -> np.ndarray:
+        """Constraint multipliers of a previous solution interpolated on a new
+        grid like :meth:`shift`, node by node (each node's path rows and the
+        gap rows of its interval); the rows of x(0) = x0 keep theirs. ipopt
+        starts from them (``warm_start_init_point``); fatrop 1.1.8 ignores
+        them (it re-initialises its multipliers)."""
+        rows = self._node_dual_rows
+        old = np.zeros(rows.shape)
+        valid = rows >= 0
+        old[valid] = previous.dual_g[rows[valid]]
+        new = _interpolate_rows(previous.grid.times, old, grid.times)
+        duals = previous.dual_g.copy()
+        duals[rows[valid]] = new[valid]
+        return duals
+
+    @cached_property
+    def _node_dual_rows(self) -> np.ndarray:
+        """Per node, its path rows then its interval's gap rows, padded with
+        -1 (the last node has no interval), shape (N+1, width)."""
+        gap = self.stage_state_size
+        blocks = [np.concatenate([self.path_rows[k], self.gap_rows[k * gap:(k + 1) * gap]])
+                  for k in range(self.intervals)] + [self.path_rows[self.intervals]]
+        rows = np.full((len(blocks), max(len(b) for b in blocks)), -1, dtype=int)
+        for k, block in enumerate(blocks):
+            rows[k, :len(block)] = block
+        return rows
 
     def trajectory(self, sequence: ContactSequence, grid: ShootingGrid, primal: np.ndarray
                    ) -> CentroidalTrajectory:

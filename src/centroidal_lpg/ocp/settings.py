@@ -96,6 +96,9 @@ class OcpSettings:
             within 0.1 % of the 1e-6 iterate.
         barrier_init_warm: The same for warm-started solves (receding
             horizon); ``None`` for the measured default (``warm_barrier``).
+        solver_warm: NLP solver of warm-started solves (receding horizon;
+            the first tick and the cold retry use ``solver``); ``None`` for
+            the measured default (``warm_solver_name``).
         compiled: Evaluate the NLP's functions (Hessian of the Lagrangian,
             Jacobians) as C compiled once per problem size and cached
             (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
@@ -176,6 +179,7 @@ class OcpSettings:
     tolerance: float = 1e-4
     barrier_init: float | None = None
     barrier_init_warm: float | None = None
+    solver_warm: str | None = None
     compiled: bool = False
     duration_bounds: tuple[float, float] | None = None
     keep_total_duration: bool = False
@@ -202,6 +206,8 @@ class OcpSettings:
             raise ConfigError("OcpSettings", "control", f"'{self.control}' is not one of {CONTROLS}")
         if self.solver not in SOLVERS:
             raise ConfigError("OcpSettings", "solver", f"'{self.solver}' is not one of {SOLVERS}")
+        if self.solver_warm is not None and self.solver_warm not in SOLVERS:
+            raise ConfigError("OcpSettings", "solver_warm", f"{self.solver_warm!r} is not one of {SOLVERS}")
         if self.wrench_cone not in ("quadratic", "linear"):
             raise ConfigError("OcpSettings", "wrench_cone", f"'{self.wrench_cone}' is not quadratic/linear")
         if self.proxy_mode not in ("product", "min"):
@@ -245,16 +251,29 @@ class OcpSettings:
         return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
 
     @property
+    def warm_solver_name(self) -> str:
+        """``solver_warm``, or by default ipopt for forces and ``solver``
+        otherwise. fatrop 1.1.8 re-initialises the multipliers of every solve
+        (bound multipliers to 1, equality ones by least squares), so a
+        warm-started point-force window still took 26-32 iterations (p50) on
+        the flat walk at 100 Hz; ipopt starts from the shifted primal and dual
+        iterate (``CentroidalOcp.shift_duals``) and took 1 (p99 8): solve p99
+        1.5x the wrench's instead of 6.7x, same run (docs/ocp.md)."""
+        if self.solver_warm is not None:
+            return self.solver_warm
+        return "ipopt" if self.control == "forces" else self.solver
+
+    @property
     def warm_barrier(self) -> float:
-        """``barrier_init_warm``, or by default 1e-5, and 1e-3 for forces with
-        fatrop. Wrench: on the flat walk's 2 s windows 1e-5 took 5 iterations
-        where 1e-3 took 7; 1e-6 stalled on some windows (97 iterations).
-        Forces on fatrop: at 1e-5, 163 of the flat walk's 640 ticks at 100 Hz
-        failed (fatrop status 1) and the rest took 32 iterations (p50); at 1e-3,
-        3 failed, same p50 (docs/ocp.md, receding horizon with point forces)."""
+        """``barrier_init_warm``, or by default 1e-5, and 1e-3 for forces on
+        fatrop (``warm_solver_name``). Wrench: on the flat walk's 2 s windows
+        1e-5 took 5 iterations where 1e-3 took 7; 1e-6 stalled on some windows
+        (97 iterations). Forces on fatrop: at 1e-5, 163 of the flat walk's 640
+        ticks at 100 Hz failed (fatrop status 1) and the rest took 32
+        iterations (p50); at 1e-3, 3 failed, same p50."""
         if self.barrier_init_warm is not None:
             return self.barrier_init_warm
-        return 1e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-5
+        return 1e-3 if self.control == "forces" and self.warm_solver_name == "fatrop" else 1e-5
 
     def effective_friction(self, mu: float | np.ndarray) -> float | np.ndarray:
         """mu_eff = (1 - ``friction_margin``) mu [-]: the friction of every
