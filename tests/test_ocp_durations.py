@@ -117,12 +117,26 @@ def test_redistributed_durations_keep_the_total(redistributed, fixed, robot, seq
 
 
 def test_unit_bounds_reproduce_the_fixed_durations(robot, sequence, fixed):
+    """Bounds (1, 1) pin every time scale to 1: the fixed-duration problem
+    with pinned extra variables, so the same optimum. The iterates differ
+    from the start (the solvers' least-squares initial multipliers cover the
+    scales' rows too; from zero multipliers, ipopt's iterates agree to 4e-12),
+    so at the default tolerance (1e-4) both stop within it but apart (CoM
+    1.3e-7 m; iteration counts may differ): compared tightly at 1e-8."""
     ocp, solution = _solve(robot, sequence, (1.0, 1.0))
-    assert solution.converged and solution.iterations == fixed.iterations
+    assert solution.converged
     assert solution.cost == pytest.approx(fixed.cost, rel=1e-8)
     np.testing.assert_allclose(solution.trajectory.times, fixed.trajectory.times, atol=1e-12)
-    np.testing.assert_allclose(solution.trajectory.com, fixed.trajectory.com, atol=1e-8)
     np.testing.assert_allclose(solution.primal[ocp.scale_index], 1.0, atol=1e-12)
+    tight = dict(control="wrench", tolerance=1e-8)
+    reference = CentroidalOcp(robot, OcpSettings(**tight), INTERVALS).solve(sequence)
+    pinned = CentroidalOcp(robot, OcpSettings(duration_bounds=(1.0, 1.0), **tight), INTERVALS).solve(sequence)
+    assert reference.converged and pinned.converged
+    assert pinned.cost == pytest.approx(reference.cost, rel=1e-11)
+    for name in ("com", "com_velocity", "angular_momentum"):
+        np.testing.assert_allclose(getattr(pinned.trajectory, name), getattr(reference.trajectory, name), atol=1e-9)
+    for name, forces in reference.trajectory.contact_forces.items():
+        np.testing.assert_allclose(pinned.trajectory.contact_forces[name], forces, atol=1e-6)  # [N]
 
 
 def test_duration_settings_are_checked(robot):

@@ -65,7 +65,10 @@ couple only (X_k, U_k, X_{k+1}); a path row at every node keeps s within the
 bounds. The node times of the solution are the cumulative sums of the scaled
 intervals. With ``keep_total_duration`` a second state tau accumulates the
 time gained, sum (h_k - h_nominal_k), from tau_0 = 0 (a row of path_0) to
-tau_N = 0 (a row of path_N).
+tau_N = 0 (a row of path_N). The landing ramp's fractions and the node
+parameters come from the nominal grid, so the solution's forces (their
+blends, their activities) are taken on it too; only its times are the
+optimised ones.
 """
 
 from __future__ import annotations
