@@ -87,8 +87,12 @@ class SimNode(CountingNode):
         planner_lead (float): Timer-driven, while a plan from the topic is
             due, the physics waits rather than run more than this ahead of
             the LPG's newest horizon of it (of the plan's start before its
-            first horizon) [s] [0: never waits]. The lead grows to twice the
-            horizons' spacing (a slower LPG rate). For a suite on this
+            first horizon) [s] [0: never waits]. After a wait that ran out
+            (``planner_wait``) the lead grows to twice the spacing of the
+            horizons around it, at most doubling per such wait (a lowered
+            LPG rate does not deadlock twice); the spacing of late ticks
+            never grows it (a slow LPG ticks when it can, at the held clock:
+            growing from that let the physics run a whole solve ahead). For a suite on this
             ``/clock``: it then runs at the LPG's pace where that is slower
             than the physics, and a slow solve never leaves the robot on a
             stale horizon.
@@ -150,7 +154,7 @@ class SimNode(CountingNode):
         self._window: tuple[float, float] | None = None  # (wall [s], sim time [s]) at the window's start
         self._timer_driven = use_timer
         self._horizon_s = 0.0  # stamp of the tracked plan's newest horizon [s]
-        self._horizon_gap_s = 0.0  # spacing of its last two horizons [s]
+        self._lead_s = self.planner_lead  # the physics' allowed lead [s]: planner_lead, grown after a wait ran out
         self._waiting_since: float | None = None  # wall time [s] at which the physics began to wait for the LPG
         self._released_anchor: float | None = None  # the anchor whose wait ran out: run on until the next
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
@@ -206,7 +210,11 @@ class SimNode(CountingNode):
             return
         stamp = self.plan_start_s + float(self.plan.trajectory.times[0])
         if stamp > self._horizon_s:
-            self._horizon_gap_s, self._horizon_s = stamp - self._horizon_s, stamp
+            if self._released_anchor is not None and self._released_anchor == self._horizon_s:
+                # the previous horizon's wait ran out: the lead may be shorter than the LPG's period (a
+                # lowered rate); grow it to twice this spacing, at most doubling it per wait that ran out
+                self._lead_s = max(self._lead_s, min(2.0 * (stamp - self._horizon_s), 2.0 * self._lead_s))
+            self._horizon_s = stamp
         self.trajectories_received += 1
 
     def _on_push(self, msg: WrenchStamped) -> None:
@@ -268,8 +276,10 @@ class SimNode(CountingNode):
         """True when the next physics period would lead the LPG by more than
         ``planner_lead`` (and the wait has not run out)."""
         anchor = self._planner_anchor() if self.planner_lead > 0 and self._timer_driven else None
-        # the LPG ticks at most one of its periods after its last horizon: twice that never deadlocks
-        lead = max(self.planner_lead, 2.0 * self._horizon_gap_s)
+        # Not twice the spacing of the last two horizons: a slow LPG ticks late, at the clock the physics
+        # holds, so that spacing is the lead itself and the lead doubled on every slow solve (a starved lpg
+        # let the physics run 1.7 s ahead of the horizon it tracked)
+        lead = self._lead_s
         if (anchor is None or anchor == self._released_anchor
                 or self.time_s + self.publish_period <= anchor + lead + 1e-9):
             self._waiting_since = None
