@@ -32,7 +32,6 @@ than it was sent, and a next plan is bridged on that timeline.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
 import sys
@@ -297,13 +296,9 @@ class ContactSequenceNode(CountingNode):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the node alone: ``python -m centroidal_lpg.nodes.contact_sequence_node``."""
-    from .process import spin_node
+    from .process import flag_parser, given, spin_node
 
-    from .process import given
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
-                                            "or its value in a --ros-args --params-file FILE.")
+    parser = flag_parser(__doc__)
     parser.add_argument("--robot")
     parser.add_argument("--scenario")
     parser.add_argument("--start-delay", type=float, help="[s]")

@@ -32,7 +32,6 @@ than 3 periods is reported once per outage (WARN ``stale_reference``).
 
 from __future__ import annotations
 
-import argparse
 import collections
 import sys
 import traceback
@@ -322,11 +321,9 @@ class IkNode(CountingNode):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the node alone: ``python -m centroidal_lpg.nodes.ik_node``."""
-    from .process import given, spin_node
+    from .process import flag_parser, given, spin_node
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
-                                            "or its value in a --ros-args --params-file FILE.")
+    parser = flag_parser(__doc__)
     parser.add_argument("--robot")
     parser.add_argument("--ik-config")
     parser.add_argument("--rate", type=float, help="expected reference rate [Hz]")

@@ -45,7 +45,6 @@ calls it with the node's clock.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import threading
@@ -509,11 +508,9 @@ class LpgNode(CountingNode):
 
 def parse_args(argv: list[str] | None = None) -> tuple[dict, list[str]]:
     """The parameters the command line sets, and the rest (``--ros-args ...``)."""
-    from .process import given
+    from .process import flag_parser, given
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                     epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
-                                            "or its value in a --ros-args --params-file FILE.")
+    parser = flag_parser(__doc__)
     parser.add_argument("--robot")
     parser.add_argument("--rate", type=float, help="[Hz]")
     parser.add_argument("--horizon", type=float, help="[s]")

@@ -42,6 +42,13 @@ def spin_node(node_class: type, ros_args: list[str], parameters: dict) -> int:
     return 0
 
 
+def flag_parser(doc: str) -> argparse.ArgumentParser:
+    """A node's command line: flags whose absence overrides nothing (see :func:`given`)."""
+    return argparse.ArgumentParser(description=doc.splitlines()[0],
+                                   epilog="A flag left out keeps the parameter's default (docs/ros_pipeline.md) "
+                                          "or its value in a --ros-args --params-file FILE.")
+
+
 def given(args: argparse.Namespace) -> dict:
     """The flags given on the command line, as parameters: a flag left out
     (None) overrides nothing, so the node's default or a ``--ros-args
