@@ -633,6 +633,17 @@ def _patch(phases: list[Phase], effector: str, point: np.ndarray) -> Patch | Non
     return min(patches, key=lambda patch: patch.distance(point)) if patches else None
 
 
+def friction_ratio(force: np.ndarray, patch: Patch, tiny: float) -> float:
+    """|f_t| / (mu f_n) of a point force [N] on ``patch`` [-]: 0 for no force
+    (|f| <= ``tiny`` [N]), inf for a pulling one."""
+    normal = patch.rotation[:, 2]
+    pressing = float(force @ normal)
+    tangential = float(np.linalg.norm(force - pressing * normal))
+    if pressing > 0:
+        return tangential / (patch.mu * pressing)
+    return 0.0 if np.linalg.norm(force) <= tiny else math.inf
+
+
 @check("friction")
 def check_friction(bag: BagData, bounds: Bounds) -> CheckResult:
     """max |f_t| / (mu f_n) at each state's contact points [-]."""
@@ -643,14 +654,7 @@ def check_friction(bag: BagData, bounds: Bounds) -> CheckResult:
             patch = _patch(phases, effector, point)
             if patch is None:
                 continue  # contacts_plan reports it
-            normal = patch.rotation[:, 2]
-            pressing = float(force @ normal)
-            tangential = float(np.linalg.norm(force - pressing * normal))
-            if pressing > 0:
-                ratio = tangential / (patch.mu * pressing)
-            else:
-                ratio = 0.0 if np.linalg.norm(force) <= tiny else math.inf  # pulling
-            out.add(ratio, state.time_s, state.topic, f"{effector} {state.detail}".strip())
+            out.add(friction_ratio(force, patch, tiny), state.time_s, state.topic, f"{effector} {state.detail}".strip())
     return out.result()
 
 
@@ -667,7 +671,8 @@ def check_cop(bag: BagData, bounds: Bounds) -> CheckResult:
             patch = _patch(phases, contact.effector, centroid)
             if patch is None or not patch.planar:
                 continue
-            force, torque = patch.rotation.T @ _xyz(contact.wrench.force), patch.rotation.T @ _xyz(contact.wrench.torque)
+            force = patch.rotation.T @ _xyz(contact.wrench.force)
+            torque = patch.rotation.T @ _xyz(contact.wrench.torque)
             if force[2] <= 1e-9 * bag.weight:
                 continue  # unloaded: no CoP (friction reports a pulling patch)
             # CoP on the sole plane z = 0 of the patch frame, from the torque about the centroid

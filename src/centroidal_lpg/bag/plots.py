@@ -36,7 +36,7 @@ import yaml
 
 from .check import (CONFIG_DIR, TOPIC_BASE_POSE, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE,
                     TOPIC_SEQUENCE, BagData, Bounds, _joint_indices, _patch, _xyz, ik_angular_momentum_bound,
-                    ik_angular_momentum_errors, ik_com_errors, phases_at, point_forces)
+                    friction_ratio, ik_angular_momentum_errors, ik_com_errors, phases_at, point_forces)
 
 TOPIC_STATUS = "/lpg/status"
 TOPIC_IK_STATE = "/ik/centroidal_state"
@@ -180,14 +180,8 @@ def effector_forces(bag: BagData) -> list[EffectorForces]:
             patch = _patch(phases, effector, point)
             if patch is None:
                 continue
-            axis = patch.rotation[:, 2]
-            pressing = float(force @ axis)
-            tangential = float(np.linalg.norm(force - pressing * axis))
-            if pressing > 0:
-                ratio = tangential / (patch.mu * pressing)
-            else:
-                ratio = 0.0 if np.linalg.norm(force) <= tiny else np.inf
-            use[effector][k] = np.fmax(use[effector][k], ratio)  # fmax: NaN (no point yet) loses
+            # fmax: NaN (no point yet) loses
+            use[effector][k] = np.fmax(use[effector][k], friction_ratio(force, patch, tiny))
         for contact in msg.contacts:
             total = totals.get(contact.effector, np.zeros(3))
             points = [_xyz(p.position) for p in contact.points]
