@@ -12,7 +12,8 @@ integration_com: 1.0e-4            # [m]
 integration_com_velocity: 1.0e-4   # [m/s]
 integration_angular_momentum: 1.0e-4  # [m^2/s], times the robot mass -> [kg m^2/s]
 # Contacts
-friction_margin: 0.0               # [-]  |f_t| / (mu f_n) <= 1 - margin at every contact point
+friction_margin: 0.1               # [-]  |f_t| / (mu f_n) <= 1 - margin at every contact point;
+                                   #      the margin config/ocp.yaml plans with (tests/test_bag_check.py)
 cop_outside_patch: 1.0e-6          # [m]  distance of a patch's CoP outside its sole rectangle
 contact_position: 1.0e-6           # [m]  distance of a published contact point from its plan patch
 swing_force: 1.0e-6                # [m g] |force| of an effector the plan has not in contact

@@ -256,6 +256,10 @@ def test_the_config_gives_every_bound_with_the_issue_values():
     assert (bounds.newton_euler_linear, bounds.newton_euler_angular, bounds.ik_com, bounds.whole_body) == \
         (1e-6, 1e-6, 0.01, 0.01)
     assert (bounds.ik_angular_momentum_relative, bounds.ik_angular_momentum_absolute) == (0.1, 1.0)
+    # one fact: the checker holds plans to the friction margin the OCP plans with
+    from centroidal_lpg.ocp import OcpSettings
+
+    assert bounds.friction_margin == OcpSettings.from_yaml().friction_margin
 
 
 @pytest.fixture(scope="module")
