@@ -31,7 +31,8 @@ from centroidal_lpg.nodes.process import stop_processes  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RATE = 10.0  # lpg ticks per second
-LATENCY_PERIODS = 5  # plan -> validation -> DDS -> lpg tick: < 2 periods idle; the loaded full suite once took 2+
+LATENCY_TICKS = 2  # a plan accepted before an lpg tick starts is active at that tick or the next (counted in
+# ticks, not seconds: a starved lpg ticks late, and a loaded full suite once took 1.2 s of wall time)
 PLANS = 100
 FLOOD_S = 1.0
 FIRST_ID = 101
@@ -114,6 +115,9 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
     active = [m.active_plan_id for m in ticks]
     first_newest = next(m for m in ticks if m.active_plan_id == newest)
     lag_s = time_from_msg(first_newest.header.stamp) - published[newest]
+    # when contact_sequence published each plan on contact_sequence (its acceptance's stamp)
+    accepted_at = {m.plan_id: time_from_msg(m.header.stamp) for _, m in statuses
+                   if m.source == "contact_sequence" and m.level == m.OK}
     window = stamps[stamps <= flood_end + 1.0]
     print(f"{len(published)} plans in {flood_end - flood_start:.2f} s, {len(accepted) - 1} accepted; "
           f"{len(window)} lpg ticks in the {flood_end + 1.0 - flood_start:.2f} s from the first plan on "
@@ -128,7 +132,8 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
     expected_ticks = (flood_end + 1.0 - flood_start) * RATE
     assert 0.7 * expected_ticks <= len(window) <= expected_ticks + 2
     assert len(set(active)) <= len(window) and len(set(active)) < PLANS / 4
-    assert lag_s < LATENCY_PERIODS / RATE
+    after_newest = [m for m in ticks if time_from_msg(m.header.stamp) > accepted_at[newest]]
+    assert after_newest.index(first_newest) < LATENCY_TICKS, [m.active_plan_id for m in after_newest[:5]]
     # plans only move forward, each active plan was sent before its tick ended (a tick is stamped when it starts
     # and takes the newest plan when it activates, a few ms later), and the status says which
     assert all(b >= a for a, b in zip(active, active[1:]))
@@ -136,11 +141,10 @@ def test_hundred_plans_in_a_second_the_newest_wins_at_the_tick_rate():
     for m in ticks:
         if m.active_plan_id >= FIRST_ID:
             assert published[m.active_plan_id] <= time_from_msg(m.header.stamp) + 1.0 / RATE
-    # the lpg took the newest plan it had at each tick: no tick ran a plan
-    # older than one sent LATENCY_PERIODS before it (DDS and validation latency)
-    for m in ticks:
-        stamp = time_from_msg(m.header.stamp)
-        sent_before = [i for i, t in published.items() if t <= stamp - LATENCY_PERIODS / RATE]
-        if sent_before:
-            assert m.active_plan_id >= max(sent_before), (m.active_plan_id, max(sent_before))
+    # the lpg took the newest plan it had at each tick: no tick ran a plan older than one accepted before the
+    # tick LATENCY_TICKS - 1 ticks earlier started
+    for earlier, m in zip(ticks, ticks[LATENCY_TICKS - 1:]):
+        known = [i for i, t in accepted_at.items() if t < time_from_msg(earlier.header.stamp)]
+        if known:
+            assert m.active_plan_id >= max(known), (m.active_plan_id, max(known))
     assert sum(m.converged for m in ticks) >= 0.9 * len(ticks)
