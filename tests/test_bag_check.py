@@ -293,3 +293,27 @@ def test_real_run_passes(real_run, name):
 @pytest.mark.ros
 def test_real_run_has_no_force_on_a_lifting_foot(real_run):
     assert real_run["swing_force"].status == "pass", real_run["swing_force"]
+
+
+def _status_bag(path, reports: list[tuple[str, str, float]]):
+    """A bag of lpg/status reports (source, reason, stamp [s]) in the order given."""
+    writer = BagWriter(path)
+    writer.add_topic("/lpg/status", "lpg_msgs/msg/SolverStatus", [])
+    for k, (source, reason, time_s) in enumerate(reports):
+        msg = lpg_msgs.SolverStatus(source=source, error_reason=reason)
+        msg.header.stamp = stamp(time_s)
+        writer.write("/lpg/status", k + 1, serialize_message(msg))
+    writer.close()
+    return path
+
+
+def test_status_stamps_go_forward_per_kind_of_report_not_across_reporters(tmp_path):
+    """Several nodes report on lpg/status, each report stamped with the time it is about (an IK failure
+    with its reference's): interleaved reporters pass, one kind of report going back fails."""
+    interleaved = [("lpg", "", 1.0), ("ik", "stale_reference", 1.2), ("ik", "dynamics_infeasible", 1.05),
+                   ("lpg", "", 1.1), ("ik", "dynamics_infeasible", 1.15)]
+    assert results(_status_bag(tmp_path / "a", interleaved))["stamps"].status == "pass"
+    back = interleaved + [("lpg", "", 1.02)]
+    stamps = results(_status_bag(tmp_path / "b", back))["stamps"]
+    assert stamps.status == "FAIL" and stamps.worst.value == pytest.approx(0.08)
+    assert stamps.worst.topic == "/lpg/status"

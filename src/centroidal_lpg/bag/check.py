@@ -77,6 +77,7 @@ TOPIC_JOINT_TRAJECTORY = "/joint_trajectory"
 TOPIC_BASE_POSE = "/ik/base_pose"
 TOPIC_BASE_TWIST = "/ik/base_twist"
 TOPIC_BASE_ACCEL = "/ik/base_accel"
+TOPIC_STATUS = "/lpg/status"
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
@@ -509,12 +510,17 @@ def check_finite(bag: BagData, bounds: Bounds) -> CheckResult:
 
 @check("stamps")
 def check_stamps(bag: BagData, bounds: Bounds) -> CheckResult:
-    """How far header.stamp goes back within a topic [s]."""
+    """How far header.stamp goes back within a topic [s]; on lpg/status
+    within each kind of report (source and reason): several reporters
+    share it, and a report is stamped with the time it is about (an IK
+    failure with its reference's), not with when it was sent."""
     out = Collector("stamps", "s", bounds.stamp_backwards)
     for topic, entries in bag.messages.items():
         series: dict[str, list[int]] = {}
         for _, msg in entries:
-            if hasattr(msg, "header"):
+            if topic == TOPIC_STATUS:
+                series.setdefault(f"{msg.source} {msg.error_reason}", []).append(_stamp_ns(msg.header))
+            elif hasattr(msg, "header"):
                 series.setdefault("", []).append(_stamp_ns(msg.header))
             elif topic == "/tf":  # one stream per child frame
                 for transform in msg.transforms:

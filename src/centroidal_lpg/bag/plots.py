@@ -35,10 +35,10 @@ import numpy as np
 import yaml
 
 from .check import (CONFIG_DIR, TOPIC_BASE_POSE, TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE,
-                    TOPIC_SEQUENCE, BagData, Bounds, _joint_indices, _patch, _xyz, ik_angular_momentum_bound,
-                    friction_ratio, ik_angular_momentum_errors, ik_com_errors, phases_at, point_forces)
+                    TOPIC_SEQUENCE, TOPIC_STATUS, BagData, Bounds, _joint_indices, _patch, _xyz,
+                    friction_ratio, ik_angular_momentum_bound, ik_angular_momentum_errors, ik_com_errors, phases_at,
+                    point_forces)
 
-TOPIC_STATUS = "/lpg/status"
 TOPIC_IK_STATE = "/ik/centroidal_state"
 SKIPPED_TOPICS = ("/tf", "/markers/", "/robot_description", "/rosout", "/parameter_events", "/clock")
 """Topic prefixes not decoded (display and logging, most of a bag's bytes);
