@@ -119,12 +119,16 @@ class ActivePlan:
             had stopped.
         last: Last good horizon solution, for the fallback.
         done: True after its last tick.
+        hold_at: Plan time [s] it stays at until its first solution (a plan
+            resumed where the robot stopped: failed first solves must not
+            run the clock on while the robot stands), or None.
     """
 
     sequence: ContactSequence
     start_s: float
     last: CentroidalTrajectory | None = None
     done: bool = False
+    hold_at: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -395,7 +399,8 @@ class LpgNode(CountingNode):
             return ""
         self._drop(pending)
         self.robot = robot
-        self.active = ActivePlan(sequence, start_s)
+        resumed = joined_late and measured is not None and not self.closed_loop
+        self.active = ActivePlan(sequence, start_s, hold_at=plan_time if resumed else None)
         self.get_logger().info(f"plan {sequence.plan_id} active from t = {time_s:.3f} s "
                                f"(plan time {plan_time:.3f} s, {how})")
         return ""
@@ -449,6 +454,8 @@ class LpgNode(CountingNode):
             self.reports.append(report)
             return report
         sequence = active.sequence
+        if active.hold_at is not None and active.last is None:
+            active.start_s = time_s - active.hold_at  # no solution yet: the robot still stands there
         plan_time = time_s - active.start_s
         measured = None
         if self.closed_loop:
