@@ -8,14 +8,17 @@ that is a module, else to ``a.b`` (as grimp, import-linter's graph, counts it).
 
 Printed (``python tests/import_graph.py``):
 
-- package cycles: strongly connected components of the graph collapsed to the
-  top-level packages, then to their first-level parts
-  (``centroidal_lpg.ocp``, ``centroidal_lpg.scenario``, ``wb_ik.sim``, ...),
-  each with the file-level edges that close it;
+- the imports that go against the target layers of docs/architecture.md
+  (:data:`TARGET_LAYERS`: a core module importing a library, an adapter or an
+  application; a library importing an adapter or an application; ...);
+- cycles between the top-level packages (``centroidal_lpg``, ``wb_ik``, ...);
+- package cycles: strongly connected components of the graph of Python packages
+  (folders: ``centroidal_lpg`` holds its top-level modules, ``centroidal_lpg.ocp``
+  its own, ...), each with the file-level edges that close it;
 - file circles: strongly connected components of the file graph itself.
 
 ``tests/test_architecture.py`` imports :func:`build_graph` and
-:func:`strongly_connected` to keep what docs/architecture.md says true.
+:func:`cycles` and tests them on a small tree; docs/architecture.md lists what it prints.
 """
 
 from __future__ import annotations
@@ -25,10 +28,40 @@ import ast
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 # Every package of src/ (the three of the design, and any added since).
 PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/__init__.py")))
+
+
+# The target layers of docs/architecture.md, by module prefix (the longest prefix wins): 0 the
+# ROS-free core, 1 the libraries above it, 2 the ROS adapters, 3 the applications.
+TARGET_LAYERS: dict[str, int] = {
+    "centroidal_lpg": 0,
+    "centroidal_lpg.run": 3, "centroidal_lpg.serve": 3, "centroidal_lpg.view": 3,
+    "centroidal_lpg.publish_plan": 3, "centroidal_lpg.experiments": 3, "centroidal_lpg.cwc.figure": 3,
+    "centroidal_lpg.cwc.examples": 1,
+    "centroidal_lpg.nodes": 2,
+    "centroidal_lpg.bag": 3, "centroidal_lpg.bag.writer": 1, "centroidal_lpg.bag.reader": 1,
+    "centroidal_lpg.bag.definitions": 1, "centroidal_lpg.bag.repair": 1,
+    "centroidal_lpg.viz": 1, "centroidal_lpg.viz.render": 3, "centroidal_lpg.viz.browser": 3,
+    "centroidal_lpg.viz.ik_bag": 3,
+    "proxy_learning": 1, "proxy_learning.proxy": 0, "proxy_learning.gmm": 0,
+    "proxy_learning.__main__": 3, "proxy_learning.figures": 3, "proxy_learning.effect": 3,
+    "wb_ik": 1, "wb_ik.__main__": 3, "wb_ik.sim.__main__": 3, "wb_ik.sim.node": 2,
+}
+LAYER_NAMES = ("core", "libraries", "ROS adapters", "applications")
+
+
+def target_layer(module: str) -> int:
+    """The layer of ``module`` in the target design (longest matching prefix of TARGET_LAYERS)."""
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):
+        layer = TARGET_LAYERS.get(".".join(parts[:n]))
+        if layer is not None:
+            return layer
+    raise KeyError(f"{module} has no target layer: add its prefix to TARGET_LAYERS")
 
 
 @dataclass(frozen=True)
@@ -179,16 +212,26 @@ def strongly_connected(nodes: set[str], arcs: set[tuple[str, str]]) -> list[list
     return sorted(components)
 
 
-def collapse(module: str, depth: int) -> str:
-    """The package of ``module`` at ``depth`` dotted parts (1: top-level package)."""
-    return ".".join(module.split(".")[:depth])
+def top_level(module: str) -> str:
+    """The top-level package of ``module`` (``wb_ik.sim.node`` -> ``wb_ik``)."""
+    return module.split(".")[0]
 
 
-def cycles(edges: list[Edge], depth: int | None) -> list[tuple[list[str], list[Edge]]]:
-    """Components of the graph collapsed to ``depth`` (None: files), with the edges inside each."""
+def directory_of(modules: dict[str, Path]) -> Callable[[str], str]:
+    """Module -> the Python package (folder) holding it: itself for an ``__init__``."""
     def key(module: str) -> str:
-        return module if depth is None else collapse(module, depth)
+        return module if modules[module].name == "__init__.py" else module.rpartition(".")[0]
+    return key
 
+
+def same(module: str) -> str:
+    """The module itself: the file graph."""
+    return module
+
+
+def cycles(edges: list[Edge], key: Callable[[str], str]) -> list[tuple[list[str], list[Edge]]]:
+    """Components of the graph with each module replaced by ``key(module)``, with the edges
+    between different members of each."""
     nodes = {key(m) for e in edges for m in (e.source, e.target)}
     arcs = {(key(e.source), key(e.target)) for e in edges if key(e.source) != key(e.target)}
     result = []
@@ -200,7 +243,7 @@ def cycles(edges: list[Edge], depth: int | None) -> list[tuple[list[str], list[E
     return result
 
 
-def _print(title: str, found: list[tuple[list[str], list[Edge]]], depth: int | None,
+def _print(title: str, found: list[tuple[list[str], list[Edge]]], key: Callable[[str], str],
            limit: int) -> None:
     """Each component, then its edges grouped by direction (first ``limit`` of each)."""
     print(f"{title}: {len(found)}")
@@ -208,9 +251,7 @@ def _print(title: str, found: list[tuple[list[str], list[Edge]]], depth: int | N
         print("  " + " <-> ".join(component))
         directions: dict[tuple[str, str], list[Edge]] = {}
         for edge in inside:
-            ends = (edge.source, edge.target) if depth is None else (
-                collapse(edge.source, depth), collapse(edge.target, depth))
-            directions.setdefault(ends, []).append(edge)
+            directions.setdefault((key(edge.source), key(edge.target)), []).append(edge)
         for (a, b), group in sorted(directions.items()):
             hidden = sum(e.in_function for e in group)
             print(f"    {a} -> {b}: {len(group)} imports, {hidden} inside functions")
@@ -227,16 +268,25 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--edges", type=int, default=3, help="edges printed per direction of a cycle")
     args = parser.parse_args(argv)
+    modules = module_files()
     edges = build_graph()
     local = sum(e.in_function for e in edges)
     typing_only = sum(e.type_only for e in edges)
-    print(f"{len(module_files())} modules, {len(edges)} import edges, {local} inside functions, "
-          f"{typing_only} under TYPE_CHECKING")
-    found = [cycles(edges, 1), cycles(edges, 2), cycles(edges, None)]
-    _print("package cycles (top-level packages)", found[0], 1, args.edges)
-    _print("package cycles (first-level parts)", found[1], 2, args.edges)
-    _print("file circles", found[2], None, args.edges)
-    return 1 if any(found) else 0
+    print(f"{len(modules)} modules, {len(edges)} import edges between them, {local} inside "
+          f"functions, {typing_only} under TYPE_CHECKING")
+    upward = [e for e in edges if target_layer(e.source) < target_layer(e.target)]
+    print(f"imports against the target layers (a lower layer importing a higher one): {len(upward)}")
+    for edge in sorted(upward, key=lambda e: (e.source, e.line)):
+        where = "in a function" if edge.in_function else "module level"
+        print(f"    {edge.source}:{edge.line} ({LAYER_NAMES[target_layer(edge.source)]}) -> "
+              f"{edge.target} ({LAYER_NAMES[target_layer(edge.target)]}, {where})")
+    levels = [("top-level packages", top_level), ("package cycles (folders)", directory_of(modules)),
+              ("file circles", same)]
+    found = []
+    for title, key in levels:
+        found.append(cycles(edges, key))
+        _print(title, found[-1], key, args.edges)
+    return 1 if any(found) or upward else 0
 
 
 if __name__ == "__main__":

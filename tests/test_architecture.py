@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from import_graph import SRC, build_graph, cycles
+from import_graph import (SRC, build_graph, cycles, directory_of, module_files, same, target_layer,
+                          top_level)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / ".importlinter"
@@ -78,8 +79,11 @@ def test_graph_finds_circles_hidden_in_functions(tmp_path: Path) -> None:
     assert found["a.y", "a.x"].in_function and not found["a.x", "a.y"].in_function
     assert found["b.w", "a.x"].type_only and not found["a.sub.z", "b.w"].type_only
     # x <-> y, and x -> sub.z -> b.w -> x: one strongly connected component.
-    assert [component for component, _ in cycles(edges, None)] == [["a.sub.z", "a.x", "a.y", "b.w"]]
-    packages = cycles(edges, 1)
+    assert [component for component, _ in cycles(edges, same)] == [["a.sub.z", "a.x", "a.y", "b.w"]]
+    # Folders: a -> a.sub -> b -> a.
+    folders = cycles(edges, directory_of(module_files(tmp_path, ("a", "b"))))
+    assert [component for component, _ in folders] == [["a", "a.sub", "b"]]
+    packages = cycles(edges, top_level)
     assert [component for component, _ in packages] == [["a", "b"]]
     assert {(e.source, e.target) for e in packages[0][1]} == {("a.sub.z", "b.w"), ("b.w", "a.x")}
 
@@ -88,4 +92,13 @@ def test_graph_without_cycles_reports_none(tmp_path: Path) -> None:
     _write(tmp_path, {"a/__init__.py": "", "a/x.py": "from . import y\n", "a/y.py": "import math\n"})
     edges = build_graph(tmp_path, ("a",))
     assert [(e.source, e.target) for e in edges] == [("a.x", "a.y")]
-    assert cycles(edges, None) == [] and cycles(edges, 1) == []
+    assert cycles(edges, same) == [] and cycles(edges, top_level) == []
+
+
+def test_every_module_has_a_target_layer() -> None:
+    # docs/architecture.md places every module; a new one needs its place in TARGET_LAYERS.
+    layers = {module: target_layer(module) for module in module_files()}
+    assert set(layers.values()) == {0, 1, 2, 3}
+    assert layers["centroidal_lpg.ocp.problem"] == 0 and layers["wb_ik.ik"] == 1
+    assert layers["centroidal_lpg.nodes.lpg_node"] == 2 and layers["wb_ik.sim.node"] == 2
+    assert layers["centroidal_lpg.run"] == 3 and layers["centroidal_lpg.bag.check"] == 3
