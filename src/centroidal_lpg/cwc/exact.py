@@ -218,6 +218,18 @@ class ExactCwc:
                 points; it runs on G and w in the coordinates of G's range.
         """
         wrenches = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+        result, pending = self._fast_distributions(wrenches, tol, newton)
+        for k in pending:
+            distribution = self.distribution(wrenches[k], tol)
+            result[k] = np.nan if distribution is None else distribution.forces_world
+        return result
+
+    def _fast_distributions(self, wrenches: np.ndarray, tol: float, newton: PaddedNewton | None
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """Distributions of wrenches (n, 6) found without an SOCP: the least-norm
+        forces where they are in every cone, else the dual Newton's where it
+        converges. Returns the forces [N] (n, N, 3) and the indices of the
+        wrenches left (off the span, or neither shortcut applied)."""
         norms = np.linalg.norm(wrenches, axis=1)
         projected = wrenches @ self.basis @ self.basis.T
         forces = projected @ self._least_norm.T
@@ -233,10 +245,7 @@ class ExactCwc:
             converged = residual <= RESIDUAL_TOLERANCE
             result[solvable[converged]] = newton_forces[converged] * norms[solvable[converged], None, None]
             pending = np.setdiff1d(pending, solvable[converged])
-        for k in pending:
-            distribution = self.distribution(wrenches[k], tol)
-            result[k] = np.nan if distribution is None else distribution.forces_world
-        return result
+        return result, pending
 
     def _cone_violation(self, forces: np.ndarray) -> float:
         """Largest ``||f_t,k|| - mu_k f_n,k`` over the contacts [N]."""
