@@ -371,3 +371,17 @@ def test_seeded_random_sets_either_build_a_valid_cone_or_raise():
         assert cone.contains(wrench_rays(contacts).T, alpha=1.0, tol=1e-7).all()
         assert cone.contains(wrench_rays(contacts, 64, circumscribed=True).T, alpha=1.0, tol=1e-7).all()
     assert built_count >= 25
+
+
+def test_tune_alpha_with_the_dual_newton_certifies_what_the_socps_accept(built):
+    from centroidal_lpg.cwc.dual_newton import PaddedNewton, newton_distribution_function
+
+    contacts, cone, exact = built["talos 2"]
+    newton = PaddedNewton(newton_distribution_function(contacts.size), contacts.size)
+    plain = tune_alpha(cone, exact, iterations=5, samples=24)
+    fast = tune_alpha(cone, exact, iterations=5, samples=24, newton=newton)
+    assert fast.socp_solves < plain.socp_solves
+    # a Newton certificate never rejects: the tuned alpha is at least the SOCPs' one
+    assert fast.alpha >= plain.alpha
+    check = cone.boundary(sphere_directions(24, 5, seed=0), fast.alpha)
+    assert all(exact.contains(w) for w in check)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dual_newton import PaddedNewton
 from .exact import ExactCwc
 from .linear import LinearCwc
 from .quadratic import QuadraticCwc
@@ -60,7 +61,8 @@ class AlphaTuning:
 
 
 def tune_alpha(cone: QuadraticCwc, exact: ExactCwc, lower: float | None = None, upper: float | None = None,
-               iterations: int = 6, samples: int = 32, seed: int = 0) -> AlphaTuning:
+               iterations: int = 6, samples: int = 32, seed: int = 0,
+               newton: PaddedNewton | None = None) -> AlphaTuning:
     """Dichotomy on alpha against the exact CWC (paper Sec. IV-C).
 
     Each test checks ``samples`` seeded boundary wrenches of ``K(alpha)``
@@ -75,6 +77,13 @@ def tune_alpha(cone: QuadraticCwc, exact: ExactCwc, lower: float | None = None, 
         iterations: Bisection steps (the bracket shrinks by 2^iterations).
         samples: Boundary wrenches per test.
         seed: Seed of the boundary samples.
+        newton: The dual Newton solve of the exact cone's distributions
+            (``ExactCwc.undecided``): a boundary wrench it distributes is
+            inside without an SOCP. A Newton distribution is a certificate
+            (forces in their cones reproducing the wrench), so the verdicts
+            are the SOCPs' except where an SOCP ends ``AlmostSolved``, which
+            ``ExactCwc.margin`` counts as outside: there the alpha can be
+            larger (docs/experiments.md).
     """
     low = cone.guaranteed_alpha if lower is None else lower
     high = cone.symmetric_alpha if upper is None else upper
@@ -83,9 +92,11 @@ def tune_alpha(cone: QuadraticCwc, exact: ExactCwc, lower: float | None = None, 
 
     def inside(alpha: float) -> bool:
         nonlocal solves
-        for wrench in cone.boundary(directions, alpha):
+        wrenches = cone.boundary(directions, alpha)
+        # the certified-inside ones need no SOCP (batched: one wrench at a time was 1.5x slower)
+        for k in (exact.undecided(wrenches, newton=newton) if newton is not None else range(len(wrenches))):
             solves += 1
-            if not exact.contains(wrench):
+            if not exact.contains(wrenches[k]):
                 return False
         return True
 

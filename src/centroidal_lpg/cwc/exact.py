@@ -247,6 +247,14 @@ class ExactCwc:
             pending = np.setdiff1d(pending, solvable[converged])
         return result, pending
 
+    def undecided(self, wrenches: np.ndarray, tol: float = MEMBERSHIP_TOLERANCE,
+                  newton: PaddedNewton | None = None) -> np.ndarray:
+        """Indices of the wrenches (n, 6) whose membership needs an SOCP
+        (``contains``): the others have a least-norm or dual Newton
+        distribution (forces in their cones reproducing the wrench), so they
+        are inside, certified."""
+        return self._fast_distributions(np.asarray(wrenches, dtype=float).reshape(-1, 6), tol, newton)[1]
+
     def _cone_violation(self, forces: np.ndarray) -> float:
         """Largest ``||f_t,k|| - mu_k f_n,k`` over the contacts [N]."""
         cone_values = (self.cone_rows @ forces).reshape(-1, 3)

@@ -649,7 +649,7 @@ class CentroidalOcp:
                                    reference_point=self.reference_point(phase))
         if tuned:
             exact = ExactCwc.from_arrays(points, normals, mus, reference_point=self.reference_point(phase))
-            cone = replace(cone, alpha=tune_alpha(cone, exact).alpha)
+            cone = replace(cone, alpha=tune_alpha(cone, exact, newton=self.distribution_newton).alpha)
         return self._cone_cache.put((phase,), b"quadratic", cone)
 
     def _phase_points(self, phase: ContactPhase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
