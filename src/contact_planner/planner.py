@@ -1,29 +1,32 @@
-"""SL1M-style contact planner: which surface each step uses and where on it.
+"""Contact planner for a biped: which surface each step uses and where on it.
 
-One mixed-integer linear program (``scipy.optimize.milp``, HiGHS) over a
-fixed number of steps ``N``; the effectors move in the gait's cyclic order
-(TALOS: right, left, ...). Per step j (effector f(j) makes a contact):
+Two stages (``docs/contact_planning.md`` says why not SL1M's single MILP):
 
-* a foothold p_j [m], a CoM c_j [m] for the support after it, a binary
-  m_j (the step moves; steps that do not move come last and are dropped),
-  and per surface s a binary b_js (p_j is on s);
-* foothold on the chosen surface, with the sole inside the polygon: the
-  disjunctive (convex-hull) form p_j = sum_s y_js, G_s y_js <= h'_s b_js,
-  n_s . y_js = d_s b_js, with h'_s the edges pulled in by the sole's
-  corners in the foot's orientation plus a margin;
-* reach: for every effector e in contact after step j, placed at p_e with
-  rotation R_e on surface s, c_j - p_e = sum_s R_s x_s with A_e x_s <= b_e b_es:
-  the CoM lies in e's proxy polytope (:mod:`.reach`) in e's contact frame,
-  exactly as the OCP's proxy term reads it;
-* step length <= the robot's ``max_step_length`` (an octagon), no
-  crossing (left effectors stay left of right ones by ``min_lateral``)
-  and, for soles, no overlap (apart sideways or lengthwise, one binary each);
-* the goal: the mean of the final footholds within ``goal_tolerance`` of the goal (x, y).
+1. **Selection**, a search over sampled footholds. Every surface an
+   effector may use is sampled on a grid of ``spacing`` inside its polygon
+   shrunk by the sole (plus the shrunk polygon's centre). A double support
+   (p_a, p_b) is admitted when p_a - p_b lies in the support-function bound,
+   along the proxy polytopes' facet directions, of R_b P_b - R_a P_a: a
+   necessary condition for a CoM in both tilted proxy polytopes
+   (:mod:`.reach`). The feet alternate (the gait's order); a step is at most
+   ``max_step_length`` long, never back along the way to the goal, never
+   crossing (left stays left by ``min_lateral``) nor overlapping the other
+   sole. A min-plus dynamic program over (right foothold, left foothold)
+   finds the cheapest sequence of supports that ends with the stance
+   centred on the goal: each step costs ``weight_step`` plus ``weight_excess``
+   per metre beyond ``comfortable_step``.
+2. **Placement**, a linear program (HiGHS) on the chosen surfaces: the
+   footholds move continuously on their polygons; one CoM per support lies
+   in the exact proxy polytope of every contact in that contact's tilted
+   frame (as the OCP's proxy term reads it: x = R^T (c - p)); step length
+   (an octagon), no crossing, no overlap (on the side the search chose),
+   goal within ``goal_tolerance``. Cost: L1 step lengths, their part beyond
+   the comfortable step, and each CoM's L1 distance from its support's
+   centre at the proxy's mean height. If no placement exists the search runs
+   again with the pair test tightened by ``tighten`` [m], ``max_attempts`` times.
 
-The cost counts the steps and pulls each support's CoM towards the centre
-of its polygon at the proxy's mean height (L1). Orientation is fixed per
-step (yaw from the start's towards the goal's, at most ``max_turn`` per
-step; roll and pitch from the surface's normal), so everything is linear.
+Orientations are fixed per step (yaw from the start's towards the goal's,
+at most ``max_turn`` per step; roll and pitch from the surface's normal).
 """
 
 from __future__ import annotations
@@ -31,27 +34,23 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from centroidal_lpg.contacts import (ContactPatch, ContactSequence, Step, expand_steps,
-                                     rotation_from_rpy)
+from centroidal_lpg.contacts import ContactPatch, ContactSequence, Step, expand_steps, rotation_from_rpy
 from centroidal_lpg.exceptions import LpgError
 from centroidal_lpg.robot import RobotConfig
 
 from .reach import RobotReach
 from .terrain import Surface, Terrain
 
-GAITS = {"talos": ("right_sole", "left_sole"), "solo12": ("HL_FOOT", "FL_FOOT", "HR_FOOT", "FR_FOOT")}
-"""Default cyclic stepping order per robot (the hand-written scenarios')."""
-LEFT_OF = {"talos": (("left_sole", "right_sole"),),
-           "solo12": (("FL_FOOT", "FR_FOOT"), ("HL_FOOT", "HR_FOOT"))}
-"""(left, right) effector pairs that must not cross."""
-AHEAD_OF = {"solo12": (("FL_FOOT", "HL_FOOT"), ("FR_FOOT", "HR_FOOT"))}
-"""(front, hind) effector pairs that must not cross lengthwise."""
+GAITS = {"talos": ("right_sole", "left_sole")}
+"""Default stepping order per robot (the hand-written scenarios': right foot first)."""
+LEFT_OF = {"talos": ("left_sole", "right_sole")}
+"""(left, right) effectors that must not cross."""
 
 
 class PlanningError(LpgError):
@@ -60,10 +59,10 @@ class PlanningError(LpgError):
     Attributes:
         reason: ``infeasible`` (no plan within ``steps`` steps: a gap too
             wide, a step too high, a goal off the terrain), ``start_off_terrain``,
-            ``no_surface`` (an effector may use no surface), ``solver`` (HiGHS
-            stopped without a verdict, e.g. time limit).
+            ``no_surface`` (an effector may use no surface), ``bad_start``,
+            ``bad_goal``, ``solver`` (HiGHS stopped without a verdict).
         detail: Explanation for people.
-        steps: Steps of the problem that was solved (0 when none was).
+        steps: Most steps the search tried (0 when it did not run).
         effector: The effector concerned, '' for plan-wide problems.
     """
 
@@ -97,48 +96,47 @@ class PlannerSettings:
     """What the planner may do.
 
     Attributes:
-        max_steps: Steps N of the MILP (unused ones are dropped).
-        gait: Cyclic stepping order; empty: ``GAITS[robot]``.
-        max_step_length: Longest step [m]; 0: the robot's ``reach.max_step_length``.
-        goal_tolerance: Largest |x|, |y| offset of the final stance's centre from the goal [m].
-        sole_margin: Clearance of the sole's edges inside a polygon [m].
-        min_lateral: Least sideways distance of a left effector from its right one [m].
-        sole_gap: Least clearance between two soles in contact [m].
-        max_turn: Largest yaw change per step [rad].
-        back_step: Farthest an effector may step back, along the way to the
-            goal and in the order of the surfaces along it [m].
-        max_tilt: Steepest surface an effector may use [rad]; 0: the proxy's
-            learning rule (its ``max_angle_deg``).
-        weight_step: Cost of one step [-].
-        weight_length: Cost of a step's L1 length [1/m].
-        weight_excess: Cost of a step's L1 length beyond ``comfortable_step`` [1/m].
+        max_steps: Most steps of a plan.
+        max_step_length: Longest step [m]; 0: 0.95 x the robot's
+            ``reach.max_step_length`` (room for the rounding of contact_sequence's check).
         comfortable_step: Step length without extra cost [m]; 0: half the
             robot's ``reach.max_step_length``.
-        weight_com: Cost of a support's CoM L1 distance to its centre [1/m].
-        max_attempts: Stage-1 surface choices tried before the plan is infeasible.
-        mip_gap: Relative optimality gap at which HiGHS stops [-].
-        time_limit: HiGHS time limit per program [s].
+        spacing: Grid of the sampled footholds of the search [m].
+        goal_tolerance: Largest |x|, |y| offset of the final stance's centre from the goal [m].
+        sole_margin: Clearance of the sole's edges inside a polygon [m].
+        min_lateral: Least sideways distance of the left foot from the right one [m].
+        sole_gap: Least clearance between the two soles [m].
+        back_step: Farthest a foot may step back along the way to the goal [m].
+        max_turn: Largest yaw change per step [rad].
+        max_tilt: Steepest surface a foot may use [rad] (the proxy's learning rule kept 30 deg).
+        weight_step: Cost of one step [-].
+        weight_length: Cost of a step's L1 length (placement) [1/m].
+        weight_excess: Cost of a step's length beyond ``comfortable_step`` [1/m].
+        weight_com: Cost of a support's CoM L1 distance to its centre (placement) [1/m].
+        tighten: Shrink of the search's pair test per failed placement [m].
+        max_attempts: Searches before the plan is infeasible.
+        time_limit: HiGHS time limit of the placement [s].
         timing: Phase durations of the output.
     """
 
-    max_steps: int = 16
-    gait: tuple[str, ...] = ()
+    max_steps: int = 24
     max_step_length: float = 0.0
-    goal_tolerance: float = 0.05
+    comfortable_step: float = 0.0
+    spacing: float = 0.1
+    goal_tolerance: float = 0.1
     sole_margin: float = 0.01
     min_lateral: float = 0.05
     sole_gap: float = 0.01
-    max_turn: float = 0.3
     back_step: float = 0.05
-    max_tilt: float = 0.0
-    weight_step: float = 0.02
+    max_turn: float = 0.3
+    max_tilt: float = math.radians(30.0)
+    weight_step: float = 0.1
     weight_length: float = 0.1
     weight_excess: float = 1.0
-    comfortable_step: float = 0.0
     weight_com: float = 1.0
-    max_attempts: int = 5
-    mip_gap: float = 0.05
-    time_limit: float = 10.0
+    tighten: float = 0.03
+    max_attempts: int = 3
+    time_limit: float = 5.0
     timing: Timing = field(default_factory=Timing)
 
 
@@ -150,7 +148,7 @@ class PlannedStep:
         effector: Effector name.
         patch: Its placement (friction 0 = the robot's default).
         surface: Index of the surface in the terrain.
-        com_world: CoM of the support after the touch-down the planner found [m], shape (3,).
+        com_world: CoM of the support after the touch-down [m], shape (3,).
     """
 
     effector: str
@@ -168,23 +166,25 @@ class ContactPlanResult:
         start: Contacts at the start.
         steps: Steps in order.
         timing: Phase durations [s].
-        solve_s: Wall time of the whole plan() call [s].
-        milp_s: Wall time of HiGHS [s].
-        objective: Cost of the plan [-].
-        attempts: Stage-1 surface choices tried.
+        start_com_world: CoM of the start support the placement found [m], shape (3,).
+        solve_s: Wall time of plan() [s].
+        search_s: Wall time of the searches [s].
+        placement_s: Wall time of the placement programs [s].
+        attempts: Searches run.
     """
 
     robot: str
     start: tuple[ContactPatch, ...]
     steps: tuple[PlannedStep, ...]
     timing: Timing
+    start_com_world: np.ndarray
     solve_s: float
-    milp_s: float
-    objective: float
-    attempts: int = 1
+    search_s: float
+    placement_s: float
+    attempts: int
 
     def to_sequence(self, plan_id: int = 0) -> ContactSequence:
-        """The timed contact sequence (the compact form expanded like ``contact_sequence`` does)."""
+        """The timed contact sequence (the compact form expanded as ``contact_sequence`` does)."""
         t = self.timing
         steps = [Step(s.effector, s.patch, t.swing, t.support) for s in self.steps]
         return expand_steps(self.robot, self.start, steps, t.initial, t.final, plan_id)
@@ -227,14 +227,30 @@ def yaw_of(rotation: np.ndarray) -> float:
     return math.atan2(x[1], x[0])
 
 
+@dataclass(frozen=True)
+class _Footholds:
+    """The sampled footholds of one effector (index 0: where it stands).
+
+    Attributes:
+        positions: Foothold positions [m], shape (K, 3).
+        surfaces: Surface index of each, shape (K,).
+        support: max_x d . R x over the effector's proxy polytope P, per facet direction d [m], shape (K, F).
+        support_neg: The same for -d [m], shape (K, F).
+    """
+
+    positions: np.ndarray
+    surfaces: np.ndarray
+    support: np.ndarray
+    support_neg: np.ndarray
+
+
 class _Program:
-    """Sparse MILP under construction: named variable blocks and rows."""
+    """A sparse linear program under construction (rows low <= A x <= high)."""
 
     def __init__(self) -> None:
         self.size = 0
         self.lower: list[float] = []
         self.upper: list[float] = []
-        self.integer: list[int] = []
         self.cost: list[float] = []
         self.rows: list[int] = []
         self.cols: list[int] = []
@@ -242,12 +258,11 @@ class _Program:
         self.row_low: list[float] = []
         self.row_high: list[float] = []
 
-    def add(self, count: int, low: float = -np.inf, high: float = np.inf, binary: bool = False) -> np.ndarray:
+    def add(self, count: int, low: float = -np.inf) -> np.ndarray:
         index = np.arange(self.size, self.size + count)
         self.size += count
-        self.lower += [0.0 if binary else low] * count
-        self.upper += [1.0 if binary else high] * count
-        self.integer += [1 if binary else 0] * count
+        self.lower += [low] * count
+        self.upper += [np.inf] * count
         self.cost += [0.0] * count
         return index
 
@@ -261,54 +276,104 @@ class _Program:
         self.row_low.append(low)
         self.row_high.append(high)
 
-    def cost_of(self, x: np.ndarray) -> float:
-        return float(np.dot(self.cost, x))
+    def block(self, cols: np.ndarray, vals: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+        """Rows low <= vals[r] . x[cols[r]] <= high, vectorised; cols, vals shape (R, m)."""
+        first = len(self.row_low)
+        count, width = vals.shape
+        self.rows.extend(np.repeat(np.arange(first, first + count), width).tolist())
+        self.cols.extend(np.asarray(cols).reshape(-1).tolist())
+        self.vals.extend(np.asarray(vals, float).reshape(-1).tolist())
+        self.row_low.extend(np.broadcast_to(low, (count,)).tolist())
+        self.row_high.extend(np.broadcast_to(high, (count,)).tolist())
 
-    def solve(self, time_limit: float, gap: float):
+    def solve(self, time_limit: float):
         matrix = sparse.csr_array((self.vals, (self.rows, self.cols)), shape=(len(self.row_low), self.size))
-        return milp(np.array(self.cost), integrality=np.array(self.integer),
-                    bounds=Bounds(np.array(self.lower), np.array(self.upper)),
+        return milp(np.array(self.cost), bounds=Bounds(np.array(self.lower), np.array(self.upper)),
                     constraints=LinearConstraint(matrix, np.array(self.row_low), np.array(self.row_high)),
-                    options={"time_limit": time_limit, "presolve": True, "mip_rel_gap": gap})
+                    options={"time_limit": time_limit, "presolve": True})
 
 
 class SurfacePlanner:
-    """Plans footholds on a terrain towards a goal (see the module docstring).
+    """Plans footholds for a biped on a terrain towards a goal (see the module docstring).
 
     Args:
         robot: The robot's config (effectors, soles, reach limits).
         reach: The proxy polytopes of its effectors.
         settings: Planner settings.
+
+    Raises:
+        ValueError: The robot has no two-effector gait here, or the proxy no polytope for it.
     """
 
     def __init__(self, robot: RobotConfig, reach: RobotReach, settings: PlannerSettings = PlannerSettings()) -> None:
+        if robot.name not in GAITS:
+            raise ValueError(f"no biped gait for robot '{robot.name}' (have {sorted(GAITS)})")
         self.robot = robot
         self.reach = reach
         self.settings = settings
-        self.gait = settings.gait or GAITS[robot.name]
+        self.gait = GAITS[robot.name]
+        self.left, self.right = LEFT_OF[robot.name]
         for name in self.gait:
             if name not in reach.polytopes:
                 raise ValueError(f"no reach polytope for '{name}' (the proxy has {sorted(reach.polytopes)})")
-        self.step_length = settings.max_step_length or robot.reach.max_step_length
+        self.step_length = settings.max_step_length or 0.95 * robot.reach.max_step_length
         self.comfortable_step = settings.comfortable_step or 0.5 * robot.reach.max_step_length
-        self.max_tilt = settings.max_tilt or math.radians(30.0)
-        self.left_of = [pair for pair in LEFT_OF.get(robot.name, ()) if set(pair) <= set(self.gait)]
-        self.ahead_of = [pair for pair in AHEAD_OF.get(robot.name, ()) if set(pair) <= set(self.gait)]
+        self.directions = reach.polytopes[self.gait[0]].normals
         self._vertices = {name: reach.polytopes[name].vertices() for name in self.gait}
-        self._outer_cache: dict[tuple, np.ndarray] = {}
-        self.com_offset = np.mean([reach.polytopes[name].center for name in self.gait], axis=0)  # where the cost pulls the CoM, in the heading frame [m]
+        self.com_offset = np.mean([reach.polytopes[name].center for name in self.gait], axis=0)
 
     # --- geometry ---------------------------------------------------------------
 
-    def _corners(self, effector: str) -> np.ndarray:
-        config = self.robot.effectors[effector]
-        return config.points_in_contact_frame
-
     def _inner_edges(self, surface: Surface, effector: str, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Edges of ``surface`` pulled in so that the effector's sole, rotated, fits with the margin."""
+        """Edges (G, h') of ``surface`` pulled in so that the sole, rotated, fits with the margin."""
         g, h = surface.edge_inequalities
-        corners_world = self._corners(effector) @ rotation.T
+        corners_world = self.robot.effectors[effector].points_in_contact_frame @ rotation.T
         return g, h - (corners_world @ g.T).max(axis=0) - self.settings.sole_margin
+
+    def _support(self, effector: str, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """max over P's vertices v of d . R v and of -d . R v, per direction d, (F,) each [m]."""
+        projected = self._vertices[effector] @ (self.directions @ rotation).T
+        return projected.max(axis=0), (-projected).max(axis=0)
+
+    def _sample(self, terrain: Terrain, effector: str, usable: Sequence[int], start: ContactPatch,
+                start_surface: int, yaw: float) -> _Footholds:
+        """Footholds of ``effector``: where it stands, then a grid on every usable surface."""
+        positions, surfaces = [start.position_world[None]], [start_surface]
+        supports = [self._support(effector, start.rotation_world)]
+        spacing = self.settings.spacing
+        for index in usable:
+            surface = terrain.surfaces[index]
+            rotation = surface_rotation(surface.normal_world, yaw)
+            g, h = self._inner_edges(surface, effector, rotation)
+            u, v = rotation[:, 0], rotation[:, 1]
+            centre = surface.centroid_world
+            a = (surface.vertices_world - centre) @ u
+            b = (surface.vertices_world - centre) @ v
+            grid_a = np.arange(math.floor(a.min() / spacing), math.ceil(a.max() / spacing) + 1) * spacing
+            grid_b = np.arange(math.floor(b.min() / spacing), math.ceil(b.max() / spacing) + 1) * spacing
+            aa, bb = np.meshgrid(grid_a, grid_b, indexing="ij")
+            points = centre + aa.reshape(-1, 1) * u + bb.reshape(-1, 1) * v
+            points = np.vstack([points, centre, self._corners(g, h, centre, u, v)])  # small stones too
+            inside = points[np.all(points @ g.T <= h + 1e-9, axis=1)]
+            positions.append(inside)
+            surfaces += [index] * len(inside)
+            supports += [self._support(effector, rotation)] * len(inside)
+        return _Footholds(np.vstack(positions), np.array(surfaces), np.array([a for a, _ in supports]),
+                          np.array([b for _, b in supports]))
+
+    @staticmethod
+    def _corners(g: np.ndarray, h: np.ndarray, centre: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Vertices of the shrunk polygon {G p <= h} in the plane centre + a u + b v [m], shape (K, 3)."""
+        g2 = np.stack([g @ u, g @ v], axis=1)
+        h2 = h - g @ centre
+        first, second = np.triu_indices(len(g2), 1)
+        a, b, c, d = g2[first, 0], g2[first, 1], g2[second, 0], g2[second, 1]
+        det = a * d - b * c
+        keep = np.abs(det) > 1e-9  # every pair of edge lines that cross, by Cramer's rule
+        det = np.where(keep, det, 1.0)
+        ab = np.stack([(h2[first] * d - b * h2[second]) / det, (a * h2[second] - h2[first] * c) / det], axis=1)[keep]
+        ab = ab[np.all(ab @ g2.T <= h2 + 1e-9, axis=1)]
+        return centre + ab[:, :1] * u + ab[:, 1:] * v
 
     def _start_surface(self, terrain: Terrain, patch: ContactPatch) -> int:
         for index in terrain.for_effector(patch.effector):
@@ -329,308 +394,237 @@ class SurfacePlanner:
              goal_yaw: float | None = None) -> ContactPlanResult:
         """Plan from the ``start`` contacts to a stance centred on ``goal_xy`` [m].
 
-        Stage 1 chooses the surfaces (MILP, reach outer-bounded in the heading
-        frame); stage 2 places the footholds and CoMs on them with the exact
-        reach in each contact's tilted frame (a small MILP: only the sole
-        overlap binaries are left). A choice stage 2 cannot place is cut off
-        and stage 1 runs again, ``max_attempts`` times at most.
-
         Args:
             terrain: Validated terrain.
-            start: The contacts the robot stands on (each gait effector once).
+            start: The contacts the robot stands on (each foot once, on a surface it may use).
             goal_xy: Goal (x, y) of the final stance's centre [m].
             goal_yaw: Final heading [rad]; None: the start's.
 
         Raises:
-            PlanningError: Infeasible, start off the terrain, or the solver gave no verdict.
+            PlanningError: Infeasible, a start off the terrain, a bad goal, or HiGHS gave no verdict.
         """
         begin = time.perf_counter()
-        context = self._context(terrain, start, goal_xy, goal_yaw)
-        cuts: list[list[int]] = []
-        milp_s = 0.0
-        for _ in range(self.settings.max_attempts):
-            program, var = self._build(context, context.allowed, exact=False, cuts=cuts)
-            x, seconds = self._solve(program, context.count)
-            milp_s += seconds
-            if x is None:
-                raise PlanningError("infeasible", f"no plan reaches the goal {np.round(context.goal, 3).tolist()} "
-                                    f"within {context.count} steps (a gap or a rise beyond reach, or a goal off "
-                                    "the terrain)", context.count)
-            moved = int(round(x[var.moves].sum()))
-            chosen = [max(var.b[j], key=lambda i: x[var.b[j][i]]) for j in range(moved)]
-            program, var = self._build(context, [[i] for i in chosen], exact=True, cuts=[])
-            x, seconds = self._solve(program, moved)
-            milp_s += seconds
-            if x is not None:
-                steps = tuple(PlannedStep(context.mover[j], ContactPatch(
-                    context.mover[j], x[var.p[j]].copy(), var.rotation[j][i], terrain.surfaces[i].friction), i,
-                    x[var.c[j]].copy()) for j, i in enumerate(chosen))
-                return ContactPlanResult(self.robot.name, tuple(context.start[n] for n in self.gait), steps,
-                                         self.settings.timing, time.perf_counter() - begin, milp_s,
-                                         float(program.cost_of(x)), len(cuts) + 1)
-            cuts.append(chosen)
-        raise PlanningError("infeasible", f"the {len(cuts)} best surface choices towards "
-                            f"{np.round(context.goal, 3).tolist()} leave some support without a CoM the "
-                            "proxy reaches in the contacts' tilted frames", context.count)
-
-    def _solve(self, program: _Program, steps: int) -> tuple[np.ndarray | None, float]:
-        begin = time.perf_counter()
-        result = program.solve(self.settings.time_limit, self.settings.mip_gap)
-        seconds = time.perf_counter() - begin
-        if result.status == 2:
-            return None, seconds
-        if result.x is None:
-            raise PlanningError("solver", f"HiGHS stopped without a plan: {result.message}", steps)
-        return result.x, seconds
-
-    def _context(self, terrain: Terrain, start: Sequence[ContactPatch], goal_xy: Sequence[float],
-                 goal_yaw: float | None) -> "_Context":
+        s = self.settings
         by_name = {p.effector: p for p in start}
         missing = [name for name in self.gait if name not in by_name]
         if missing:
             raise PlanningError("bad_start", f"the start has no contact for {', '.join(missing)}", effector=missing[0])
-        goal = np.asarray(goal_xy, float).reshape(-1)[:2]
+        goal = np.asarray(goal_xy, float).reshape(-1)
         if goal.shape != (2,) or not np.all(np.isfinite(goal)):
-            raise PlanningError("bad_goal", f"the goal must be a finite (x, y), got {goal_xy!r}")
-        start_surface = {name: self._start_surface(terrain, by_name[name]) for name in self.gait}
+            raise PlanningError("bad_goal", f"the goal must be a finite (x, y) [m], got {goal_xy!r}")
         start_yaw = float(np.mean([yaw_of(by_name[name].rotation_world) for name in self.gait]))
-        yaws = self._yaws(start_yaw, start_yaw if goal_yaw is None else float(goal_yaw), self.settings.max_steps)
-        usable = {}
+        yaws = self._yaws(start_yaw, start_yaw if goal_yaw is None else float(goal_yaw), s.max_steps)
+        footholds = {}
         for name in self.gait:
-            usable[name] = [i for i in terrain.for_effector(name)
-                            if math.acos(min(1.0, terrain.surfaces[i].normal_world[2])) <= self.max_tilt + 1e-9]
-            if not usable[name]:
-                raise PlanningError("no_surface", f"'{name}' may use no surface of the terrain "
-                                    f"(effectors and tilt <= {math.degrees(self.max_tilt):.0f} deg)", effector=name)
-        feet = len(self.gait)
-        mover = [self.gait[j % feet] for j in range(self.settings.max_steps)]
-        step_xy = 0.95 * self.step_length  # room for the rise inside the 3D step length
-        allowed = []
-        for j, name in enumerate(mover):
-            origin = by_name[name].position_world
-            reach_xy = (j // feet + 1) * step_xy  # how far this effector may have got by step j
-            candidates = []
-            for i in usable[name]:
-                surface = terrain.surfaces[i]
-                radius = np.linalg.norm(surface.vertices_world[:, :2] - surface.centroid_world[:2], axis=1).max()
-                if np.linalg.norm(surface.centroid_world[:2] - origin[:2]) - radius <= reach_xy:
-                    candidates.append(i)
-            allowed.append(candidates)
-        centre = np.mean([by_name[name].position_world[:2] for name in self.gait], axis=0)
-        way = goal - centre
-        way = way / np.linalg.norm(way) if np.linalg.norm(way) > 1e-9 else np.array([math.cos(yaws[-1]), math.sin(yaws[-1])])
-        # a surface's place along the way: the projection of its farthest-back point
-        rank = {i: float((terrain.surfaces[i].vertices_world[:, :2] @ way).min()) for i in range(len(terrain.surfaces))}
-        return _Context(terrain, by_name, start_surface, usable, goal, yaws, mover, allowed, self.settings.max_steps,
-                        way, rank)
+            usable = [i for i in terrain.for_effector(name)
+                      if math.acos(min(1.0, terrain.surfaces[i].normal_world[2])) <= s.max_tilt + 1e-9]
+            if not usable:
+                raise PlanningError("no_surface", f"'{name}' may use no surface of the terrain (allowed "
+                                    f"effectors, tilt <= {math.degrees(s.max_tilt):.0f} deg)", effector=name)
+            footholds[name] = self._sample(terrain, name, usable, by_name[name],
+                                           self._start_surface(terrain, by_name[name]), start_yaw)
+        search_s = placement_s = 0.0
+        for attempt in range(s.max_attempts):
+            tic = time.perf_counter()
+            path = self._search(footholds, goal, start_yaw, attempt * s.tighten)
+            search_s += time.perf_counter() - tic
+            if path is None:
+                raise PlanningError("infeasible", f"no plan reaches the goal {np.round(goal, 3).tolist()} within "
+                                    f"{s.max_steps} steps (a gap or a rise beyond reach, or a goal off the "
+                                    "terrain)", s.max_steps)
+            tic = time.perf_counter()
+            placed = self._place(terrain, by_name, footholds, path, goal, yaws)
+            placement_s += time.perf_counter() - tic
+            if placed is not None:
+                steps, start_com = placed
+                return ContactPlanResult(self.robot.name, tuple(by_name[name] for name in self.gait), steps,
+                                         s.timing, start_com, time.perf_counter() - begin, search_s, placement_s,
+                                         attempt + 1)
+        raise PlanningError("infeasible", f"{s.max_attempts} surface sequences towards "
+                            f"{np.round(goal, 3).tolist()} leave a support without a CoM the proxy reaches "
+                            "in the contacts' tilted frames", s.max_steps)
 
-    def _outer(self, name: str, yaw: float, terrain: Terrain, usable: Sequence[int]) -> np.ndarray:
-        """Offsets h (F,) of the polytope bounding R P for every tilt R of the
-        usable surfaces, in the heading frame (stage 1's reach) [m]."""
-        key = (name, round(yaw, 6), tuple(usable), id(terrain))
-        if key not in self._outer_cache:
-            c, s = math.cos(yaw), math.sin(yaw)
-            to_heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-            vertices = self._vertices[name]
-            normals = self.reach.polytopes[name].normals
-            tilted = [to_heading @ surface_rotation(terrain.surfaces[i].normal_world, yaw) for i in usable]
-            self._outer_cache = {k: v for k, v in self._outer_cache.items() if k[3] == id(terrain)}
-            self._outer_cache[key] = np.max([(vertices @ r.T @ normals.T).max(axis=0) for r in tilted], axis=0)
-        return self._outer_cache[key]
-
-    def _build(self, ctx: "_Context", allowed: Sequence[Sequence[int]], exact: bool,
-               cuts: Sequence[Sequence[int]]) -> tuple[_Program, "_Variables"]:
-        """The MILP over ``len(allowed)`` steps: ``exact`` reach (one surface
-        per step) or stage 1's outer reach; steps may stay put unless ``exact``."""
+    def _search(self, footholds: dict[str, _Footholds], goal: np.ndarray, yaw: float,
+                shrink: float) -> list[tuple[int, int]] | None:
+        """Cheapest sequence of supports, as (right, left) foothold indices, the start first; None if none."""
         s = self.settings
-        terrain, by_name, feet = ctx.terrain, ctx.start, len(self.gait)
-        count = len(allowed)
-        mover, yaws = ctx.mover[:count], ctx.yaws[:count]
+        right, left = footholds[self.right], footholds[self.left]
+        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        side = np.array([-heading[1], heading[0], 0.0])
+        # pairs (r, l): a CoM in both tilted polytopes is possible (support functions), no crossing or overlap
+        lhs = right.positions @ self.directions.T - right.support_neg
+        rhs = left.positions @ self.directions.T + left.support - shrink
+        pair = np.all(lhs[:, None, :] <= rhs[None, :, :], axis=2)
+        offset = left.positions[None, :, :] - right.positions[:, None, :]
+        lateral, along = offset @ side, offset @ heading
+        r_sole, l_sole = self.robot.effectors[self.right], self.robot.effectors[self.left]
+        wide = r_sole.half_width + l_sole.half_width + s.sole_gap
+        long = r_sole.half_length + l_sole.half_length + s.sole_gap
+        pair &= lateral >= s.min_lateral
+        pair &= (lateral >= wide) | (np.abs(along) >= long)
+        pair &= np.linalg.norm(offset, axis=2) <= self.robot.reach.max_contact_separation
+        centre = 0.5 * (left.positions[None, :, :2] + right.positions[:, None, :2])
+        reach_goal = pair & np.all(np.abs(centre - goal) <= s.goal_tolerance, axis=2)
+        way = goal - 0.5 * (left.positions[0, :2] + right.positions[0, :2])
+        way = way / max(np.linalg.norm(way), 1e-9)
+
+        apothem = self.step_length * math.cos(math.pi / 8)
+
+        def step_cost(holds: _Footholds) -> np.ndarray:
+            delta = holds.positions[None, :, :] - holds.positions[:, None, :]
+            length = np.abs(delta).sum(axis=2)  # L1, as the placement's cost
+            cost = s.weight_step + s.weight_excess * np.maximum(length - self.comfortable_step, 0.0)
+            allowed = (length > 1e-6) & (delta[:, :, :2] @ way >= -s.back_step)
+            for direction in (heading, side, (heading + side) / math.sqrt(2), (heading - side) / math.sqrt(2)):
+                allowed &= np.abs(delta @ direction) <= apothem  # the placement's octagon
+            return np.where(allowed, cost, np.inf)
+
+        moves = {self.right: step_cost(right), self.left: step_cost(left)}
+        cost = np.full(pair.shape, np.inf)
+        cost[0, 0] = 0.0
+        layers = [cost]
+        best, best_layer = np.inf, -1
+        for k in range(s.max_steps):
+            mover = self.gait[k % 2]
+            finite = np.isfinite(cost)
+            if mover == self.right:  # new[r', l] = min_r cost[r, l] + move[r, r'], over the reached r
+                rows = np.flatnonzero(finite.any(axis=1))
+                cost = np.min(cost[rows, None, :] + moves[mover][rows, :, None], axis=0)
+            else:  # new[r, l'] = min_l cost[r, l] + move[l, l'], over the reached l
+                cols = np.flatnonzero(finite.any(axis=0))
+                cost = np.min(cost[:, cols, None] + moves[mover][None, cols, :], axis=1)
+            cost = np.where(pair, cost, np.inf)
+            layers.append(cost)
+            reached = np.where(reach_goal, cost, np.inf).min()
+            if reached < best:
+                best, best_layer = reached, k + 1
+            if not np.isfinite(cost).any() or cost.min() >= best:
+                break  # every step costs: no longer path is cheaper
+        if best_layer < 0:
+            return None
+        state = np.unravel_index(np.argmin(np.where(reach_goal, layers[best_layer], np.inf)), pair.shape)
+        path = [(int(state[0]), int(state[1]))]
+        for k in range(best_layer, 0, -1):
+            r, l = path[-1]
+            mover = self.gait[(k - 1) % 2]
+            if mover == self.right:
+                r = int(np.argmin(layers[k - 1][:, l] + moves[mover][:, r]))
+            else:
+                l = int(np.argmin(layers[k - 1][r, :] + moves[mover][:, l]))
+            path.append((r, l))
+        return path[::-1]
+
+    def _place(self, terrain: Terrain, by_name: dict[str, ContactPatch], footholds: dict[str, _Footholds],
+               path: list[tuple[int, int]], goal: np.ndarray,
+               yaws: np.ndarray) -> tuple[tuple[PlannedStep, ...], np.ndarray] | None:
+        """Footholds and CoMs on the path's surfaces (the LP), or None if there are none."""
+        s = self.settings
+        count = len(path) - 1
+        mover = [self.gait[j % 2] for j in range(count)]
+        holds = [footholds[self.right], footholds[self.left]]
         prog = _Program()
         p = [prog.add(3) for _ in range(count)]
-        c = [prog.add(3) for _ in range(count)]
-        moves = prog.add(count, low=1.0 if exact else 0.0, binary=True)
-        b: list[dict[int, int]] = []
-        rotation: list[dict[int, np.ndarray]] = []
+        c = [prog.add(3) for _ in range(count + 1)]  # c[0]: the start support
+        surface_of, rotation = [], []
         for j in range(count):
-            name = mover[j]
-            rotation.append({i: surface_rotation(terrain.surfaces[i].normal_world, yaws[j]) for i in allowed[j]})
-            b.append({i: int(prog.add(1, binary=True)[0]) for i in allowed[j]})
-            prog.row([(var, 1.0) for var in b[j].values()], 1.0, 1.0)
-            # foothold on the chosen surface, the sole inside (convex-hull form)
-            pieces = {i: prog.add(3) for i in allowed[j]}
-            for axis in range(3):
-                prog.row([(p[j][axis], 1.0)] + [(piece[axis], -1.0) for piece in pieces.values()], 0.0, 0.0)
-            for i, piece in pieces.items():
-                surface = terrain.surfaces[i]
-                g, h = self._inner_edges(surface, name, rotation[j][i])
-                for row, bound in zip(g, h):
-                    prog.row([(piece[a], row[a]) for a in range(3)] + [(b[j][i], -bound)], -np.inf, 0.0)
-                prog.row([(piece[a], surface.normal_world[a]) for a in range(3)] + [(b[j][i], -surface.offset)],
-                         0.0, 0.0)
-        for j in range(count - 1):  # steps that stay put come last
-            prog.row([(moves[j], 1.0), (moves[j + 1], -1.0)], 0.0, np.inf)
-        for cut in cuts:  # a surface choice stage 2 could not place
-            n = len(cut)
-            terms = [(b[j][i], 1.0) for j, i in enumerate(cut) if i in b[j]]
-            if len(terms) == n:
-                prog.row(terms + ([(moves[n], -1.0)] if n < count else []), -np.inf, n - 1)
-        big = 1.05 * self.step_length  # a step's own length bounds it
-        step_xy = 0.95 * self.step_length
-        apothem = step_xy * math.cos(math.pi / 8)  # the octagon inside the circle of radius step_xy
-        for j in range(count):
-            name = mover[j]
-            before = j - feet
-            origin = by_name[name].position_world
-            previous = [(p[before][a], -1.0) for a in range(3)] if before >= 0 else []
-            shift = np.zeros(3) if before >= 0 else origin
-            # a step that stays put keeps the placement and the surface
-            for axis in range(3):
-                prev = previous[axis:axis + 1]
-                prog.row([(p[j][axis], 1.0), (moves[j], -big)] + prev, -np.inf, shift[axis])
-                prog.row([(p[j][axis], 1.0), (moves[j], big)] + prev, shift[axis], np.inf)
-            for i, var in b[j].items():
-                if before < 0:
-                    same = 1.0 if i == ctx.start_surface[name] else 0.0
-                    prog.row([(var, 1.0), (moves[j], -1.0)], -np.inf, same)
-                    prog.row([(var, 1.0), (moves[j], 1.0)], same, np.inf)
-                else:
-                    old = [(b[before][i], -1.0)] if i in b[before] else []
-                    prog.row([(var, 1.0), (moves[j], -1.0)] + old, -np.inf, 0.0)
-                    prog.row([(var, 1.0), (moves[j], 1.0)] + old, 0.0, np.inf)
-            heading = np.array([math.cos(yaws[j]), math.sin(yaws[j]), 0.0])
-            side = np.array([-heading[1], heading[0], 0.0])
-            # no step back: neither along the way to the goal nor in the surfaces' order along it
-            prog.row([(p[j][a], ctx.way[a]) for a in range(2)] + [(var, -ctx.way[a]) for a, (var, _) in
-                                                                  enumerate(previous[:2])],
-                     float(ctx.way @ shift[:2]) - s.back_step, np.inf)
-            if before >= 0:
-                prog.row([(var, ctx.rank[i]) for i, var in b[j].items()]
-                         + [(var, -ctx.rank[i]) for i, var in b[before].items()], -s.back_step, np.inf)
-            for direction in (heading, side, (heading + side) / math.sqrt(2), (heading - side) / math.sqrt(2)):
-                terms = [(p[j][a], direction[a]) for a in range(3)] + \
-                    [(var, -direction[a]) for a, (var, _) in enumerate(previous)]
-                offset = float(direction @ shift)
-                prog.row(terms, offset - apothem, offset + apothem)
-            length = prog.add(3, 0.0)  # |step| along x, y, z (L1 cost)
-            for axis in range(3):
-                terms = [(p[j][axis], 1.0)] + previous[axis:axis + 1]
-                prog.row(terms + [(length[axis], -1.0)], -np.inf, shift[axis])
-                prog.row(terms + [(length[axis], 1.0)], shift[axis], np.inf)
-                prog.cost[length[axis]] = s.weight_length
-            excess = prog.add(1, 0.0)[0]  # what the step's L1 length has beyond a comfortable step
-            prog.row([(var, 1.0) for var in length] + [(excess, -1.0)], -np.inf, self.comfortable_step)
-            prog.cost[excess] = s.weight_excess
-            prog.cost[moves[j]] = s.weight_step
+            side_index = 0 if mover[j] == self.right else 1
+            surface = terrain.surfaces[int(holds[side_index].surfaces[path[j + 1][side_index]])]
+            surface_of.append(int(holds[side_index].surfaces[path[j + 1][side_index]]))
+            rotation.append(surface_rotation(surface.normal_world, yaws[j]))
+            g, h = self._inner_edges(surface, mover[j], rotation[j])
+            for row, bound in zip(g, h):
+                prog.row([(p[j][a], row[a]) for a in range(3)], -np.inf, bound)
+            prog.row([(p[j][a], surface.normal_world[a]) for a in range(3)], surface.offset, surface.offset)
 
+        def position(name: str, last: int) -> tuple[list[tuple[int, float]], np.ndarray]:
+            """(terms, constant) of a foot's position after step ``last`` (-1: the start)."""
+            k = max((k for k in range(last + 1) if mover[k] == name), default=-1)
+            return ([], by_name[name].position_world) if k < 0 else ([(int(v), 1.0) for v in p[k]], np.zeros(3))
+
+        def along(terms_constant, direction: np.ndarray, sign: float = 1.0):
+            terms, constant = terms_constant
+            return [(v, sign * w * direction[a]) for a, (v, w) in enumerate(terms)], sign * float(direction @ constant)
+
+        apothem = self.step_length * math.cos(math.pi / 8)  # an octagon inside the step-length circle
         for j in range(count):
             heading = np.array([math.cos(yaws[j]), math.sin(yaws[j]), 0.0])
             side = np.array([-heading[1], heading[0], 0.0])
-            last = {name: max((k for k in range(j + 1) if mover[k] == name), default=-1) for name in self.gait}
-            for name, k in last.items():
-                polytope = self.reach.polytopes[name]
-                if k < 0:  # the start contact: its own frame
-                    rows, bounds = polytope.normals @ by_name[name].rotation_world.T, polytope.offsets
-                    fixed = by_name[name].position_world
-                    for row, bound in zip(rows, bounds):
-                        prog.row([(c[j][a], row[a]) for a in range(3)], -np.inf, bound + row @ fixed)
-                    continue
-                if exact:
-                    (i, r), = rotation[k].items()
-                    rows, bounds = polytope.normals @ r.T, polytope.offsets
+            old = position(mover[j], j - 1)
+            for direction in (heading, side, (heading + side) / math.sqrt(2), (heading - side) / math.sqrt(2)):
+                terms, constant = along(old, direction, -1.0)
+                prog.row([(p[j][a], direction[a]) for a in range(3)] + terms, -apothem - constant, apothem - constant)
+            length = prog.add(3, 0.0)  # |step| along x, y, z
+            for axis in range(3):
+                terms = [(p[j][axis], 1.0)] + [(v, -1.0) for v, _ in old[0][axis:axis + 1]]
+                shift = old[1][axis]
+                prog.row(terms + [(length[axis], -1.0)], -np.inf, shift)
+                prog.row(terms + [(length[axis], 1.0)], shift, np.inf)
+                prog.cost[length[axis]] = s.weight_length
+            excess = int(prog.add(1, 0.0)[0])
+            prog.row([(int(v), 1.0) for v in length] + [(excess, -1.0)], -np.inf, self.comfortable_step)
+            prog.cost[excess] = s.weight_excess
+            # no crossing, and no overlap on the side the search chose
+            left_terms, left_constant = along(position(self.left, j), side)
+            right_terms, right_constant = along(position(self.right, j), side, -1.0)
+            lateral_terms, lateral_constant = left_terms + right_terms, left_constant + right_constant
+            prog.row(lateral_terms, s.min_lateral - lateral_constant, np.inf)
+            r, l = path[j + 1]
+            offset = footholds[self.left].positions[l] - footholds[self.right].positions[r]
+            r_sole, l_sole = self.robot.effectors[self.right], self.robot.effectors[self.left]
+            wide = r_sole.half_width + l_sole.half_width + s.sole_gap
+            long = r_sole.half_length + l_sole.half_length + s.sole_gap
+            if offset @ side >= wide:
+                prog.row(lateral_terms, wide - lateral_constant, np.inf)
+            else:
+                left_terms, left_constant = along(position(self.left, j), heading)
+                right_terms, right_constant = along(position(self.right, j), heading, -1.0)
+                if offset @ heading >= 0:
+                    prog.row(left_terms + right_terms, long - left_constant - right_constant, np.inf)
                 else:
-                    cy, sy = math.cos(yaws[k]), math.sin(yaws[k])
-                    to_world = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-                    rows = polytope.normals @ to_world.T
-                    bounds = self._outer(name, yaws[k], terrain, ctx.usable[name])
-                for row, bound in zip(rows, bounds):
-                    prog.row([(c[j][a], row[a]) for a in range(3)] + [(p[k][a], -row[a]) for a in range(3)],
-                             -np.inf, bound)
-            # no crossing, no overlap, between the effectors in contact after step j
-            for pair, axis, planar in [(pair, side, True) for pair in self.left_of] + \
-                    [(pair, heading, False) for pair in self.ahead_of]:
-                terms, constant = self._difference(pair, last, p, by_name, axis)
-                if not terms:
-                    continue
-                prog.row(terms, s.min_lateral - constant, np.inf)
-                if planar and self.robot.effectors[pair[0]].kind == "planar":
-                    self._no_overlap(prog, pair, terms, constant, last, p, by_name, heading)
-            # the CoM near its support's centre at the proxy's height (L1 cost)
-            offset = self.com_offset[0] * heading + self.com_offset[1] * side + np.array([0, 0, self.com_offset[2]])
+                    prog.row(left_terms + right_terms, -np.inf, -long - left_constant - right_constant)
+        for j in range(count + 1):  # support j: after step j - 1 (j = 0: the start)
+            heading = np.array([math.cos(yaws[max(j - 1, 0)]), math.sin(yaws[max(j - 1, 0)]), 0.0])
+            side = np.array([-heading[1], heading[0], 0.0])
+            centre_terms, centre_constant = [], np.zeros(3)
+            for name in self.gait:
+                k = max((k for k in range(j) if mover[k] == name), default=-1)
+                polytope = self.reach.polytopes[name]
+                frame = by_name[name].rotation_world if k < 0 else rotation[k]
+                rows = polytope.normals @ frame.T  # A R^T: the CoM in the contact's tilted frame
+                if k < 0:
+                    prog.block(np.broadcast_to(c[j], rows.shape), rows, -np.inf,
+                               polytope.offsets + rows @ by_name[name].position_world)
+                else:
+                    prog.block(np.broadcast_to(np.concatenate([c[j], p[k]]), (len(rows), 6)),
+                               np.hstack([rows, -rows]), -np.inf, polytope.offsets)
+                if k < 0:
+                    centre_constant += by_name[name].position_world / 2
+                else:
+                    centre_terms.append(k)
+            target = self.com_offset[0] * heading + self.com_offset[1] * side + np.array([0, 0, self.com_offset[2]])
             slack = prog.add(3, 0.0)
             for axis in range(3):
-                terms = [(c[j][axis], 1.0)]
-                constant = offset[axis]
-                for name, k in last.items():
-                    if k >= 0:
-                        terms.append((p[k][axis], -1.0 / feet))
-                    else:
-                        constant += by_name[name].position_world[axis] / feet
+                terms = [(c[j][axis], 1.0)] + [(p[k][axis], -0.5) for k in centre_terms]
+                constant = target[axis] + centre_constant[axis]
                 prog.row(terms + [(slack[axis], -1.0)], -np.inf, constant)
                 prog.row(terms + [(slack[axis], 1.0)], constant, np.inf)
                 prog.cost[slack[axis]] = s.weight_com
-        # the goal: the final stance's centre
-        for axis in range(2):
+        for axis in range(2):  # the goal: the final stance's centre
             terms, constant = [], 0.0
             for name in self.gait:
                 k = max((k for k in range(count) if mover[k] == name), default=-1)
-                if k >= 0:
-                    terms.append((p[k][axis], 1.0 / feet))
+                if k < 0:
+                    constant += by_name[name].position_world[axis] / 2
                 else:
-                    constant += by_name[name].position_world[axis] / feet
-            prog.row(terms, ctx.goal[axis] - s.goal_tolerance - constant, ctx.goal[axis] + s.goal_tolerance - constant)
-        return prog, _Variables(p, c, moves, b, rotation)
-
-    @staticmethod
-    def _difference(pair: tuple[str, str], last: Mapping[str, int], p, by_name, axis: np.ndarray):
-        """Terms and constant of (p_first - p_second) . axis [m] after a step."""
-        terms, constant = [], 0.0
-        for name, sign in zip(pair, (1.0, -1.0)):
-            if last[name] >= 0:
-                terms += [(p[last[name]][a], sign * axis[a]) for a in range(3)]
-            else:
-                constant += sign * float(axis @ by_name[name].position_world)
-        return terms, constant
-
-    def _no_overlap(self, prog: _Program, pair: tuple[str, str], lateral_terms, lateral_constant: float,
-                    last: Mapping[str, int], p, by_name, heading: np.ndarray) -> None:
-        """Two soles apart sideways, or ahead, or behind (one of three binaries)."""
-        s = self.settings
-        first, second = (self.robot.effectors[name] for name in pair)
-        wide = first.half_width + second.half_width + s.sole_gap
-        long = first.half_length + second.half_length + s.sole_gap
-        big = 2.0 * self.step_length  # two effectors in contact are closer than two steps
-        choice = prog.add(3, binary=True)
-        prog.row([(v, 1.0) for v in choice], 1.0, np.inf)
-        prog.row(list(lateral_terms) + [(choice[0], -big)], wide - lateral_constant - big, np.inf)
-        terms, constant = self._difference(pair, last, p, by_name, heading)
-        prog.row(terms + [(choice[1], -big)], long - constant - big, np.inf)
-        prog.row(terms + [(choice[2], big)], -np.inf, -long - constant + big)
-
-
-@dataclass
-class _Context:
-    """What both stages of one plan() share."""
-
-    terrain: Terrain
-    start: dict[str, ContactPatch]
-    start_surface: dict[str, int]
-    usable: dict[str, list[int]]
-    goal: np.ndarray
-    yaws: np.ndarray
-    mover: list[str]
-    allowed: list[list[int]]
-    count: int
-    way: np.ndarray
-    rank: dict[int, float]
-
-
-@dataclass
-class _Variables:
-    """Column indices of a built program."""
-
-    p: list[np.ndarray]
-    c: list[np.ndarray]
-    moves: np.ndarray
-    b: list[dict[int, int]]
-    rotation: list[dict[int, np.ndarray]]
+                    terms.append((p[k][axis], 0.5))
+            prog.row(terms, goal[axis] - s.goal_tolerance - constant, goal[axis] + s.goal_tolerance - constant)
+        result = prog.solve(s.time_limit)
+        if result.status == 2:
+            return None
+        if result.x is None:
+            raise PlanningError("solver", f"HiGHS stopped without a placement: {result.message}", count)
+        x = result.x
+        steps = tuple(PlannedStep(mover[j], ContactPatch(mover[j], x[p[j]].copy(), rotation[j],
+                                                         terrain.surfaces[surface_of[j]].friction),
+                                  surface_of[j], x[c[j + 1]].copy()) for j in range(count))
+        return steps, x[c[0]].copy()

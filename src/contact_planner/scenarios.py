@@ -26,20 +26,22 @@ def standing_start(robot: str = "talos", x: float = 0.0, z: float = 0.0) -> tupl
 
 def stairs_terrain(steps: int = 6, rise: float = 0.10, tread: float = 0.30, width: float = 0.8,
                    landing: float = 0.7, friction: float = 0.0) -> Terrain:
-    """Flat ground (``landing`` [m] long, centred on x = 0) and ``steps`` stairs of
-    ``rise`` x ``tread`` [m] (Exp. 2's: 6 x 10 cm x 30 cm); a top landing of ``landing``."""
-    surfaces: list[Surface] = [box_top([0.0, 0.0, -0.025], np.eye(3), [landing, width, 0.05], friction, name="ground")]
+    """Exp. 2's stairs as surfaces: the ground up to x = 0.15 m, then ``steps`` stairs of
+    ``rise`` x ``tread`` [m] (the paper's: 6 x 10 cm x 30 cm), the last one a landing ``landing`` [m] long."""
+    first = 0.5 * tread
+    surfaces: list[Surface] = [box_top([first - 0.25, 0.0, -0.025], np.eye(3), [0.5, width, 0.05], friction,
+                                       name="ground")]
     for k in range(1, steps + 1):
         length = tread if k < steps else landing
-        x = landing / 2 + (k - 1) * tread + length / 2 - 0.05
+        x = first + (k - 1) * tread + 0.5 * length
         surfaces.append(box_top([x, 0.0, k * rise - 0.025], np.eye(3), [length, width, 0.05], friction,
                                 name=f"stair {k}"))
     return make_terrain(surfaces)
 
 
-def stairs_goal(steps: int = 6, tread: float = 0.30, landing: float = 0.7) -> np.ndarray:
-    """(x, y) [m] in the middle of the top landing's first ``tread``... the last stair's first 30 cm."""
-    return np.array([landing / 2 + (steps - 1) * tread + 0.10, 0.0])
+def stairs_goal(steps: int = 6, tread: float = 0.30) -> np.ndarray:
+    """(x, y) [m] of Exp. 2's final stance on :func:`stairs_terrain`: the middle of the last stair's first tread."""
+    return np.array([steps * tread, 0.0])  # the ground ends half a tread before x = 0
 
 
 def debris_terrain(set_name: str, seed: int, stones: int = 12, friction: float | None = 0.7) -> tuple[Terrain, np.ndarray, dict[str, Any]]:
