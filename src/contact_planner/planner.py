@@ -40,9 +40,10 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from centroidal_lpg.contacts import ContactPatch, ContactSequence, Step, expand_steps, rotation_from_rpy
+from centroidal_lpg.contacts import (ContactPatch, ContactSequence, Step, expand_steps, rotation_from_rpy,
+                                     validate_sequence)
 from centroidal_lpg.exceptions import LpgError
-from centroidal_lpg.robot import RobotConfig
+from centroidal_lpg.robot import RobotConfig, load_robot_config
 
 from .reach import RobotReach
 from .terrain import Surface, Terrain
@@ -184,10 +185,17 @@ class ContactPlanResult:
     attempts: int
 
     def to_sequence(self, plan_id: int = 0) -> ContactSequence:
-        """The timed contact sequence (the compact form expanded as ``contact_sequence`` does)."""
+        """The timed, validated contact sequence (the compact form expanded and
+        checked as ``contact_sequence`` does; frictions 0 become the robot's).
+
+        Raises:
+            PlanError: What ``validate_sequence`` refuses.
+        """
         t = self.timing
         steps = [Step(s.effector, s.patch, t.swing, t.support) for s in self.steps]
-        return expand_steps(self.robot, self.start, steps, t.initial, t.final, plan_id)
+        config = load_robot_config(self.robot)
+        return validate_sequence(expand_steps(self.robot, self.start, steps, t.initial, t.final, plan_id),
+                                 tuple(config.effectors), config.reach, config.default_friction)
 
     def to_scenario_dict(self, name: str = "planned") -> dict[str, Any]:
         """The plan in the scenario YAML's compact form (``centroidal_lpg.scenario``)."""

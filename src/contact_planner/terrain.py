@@ -164,11 +164,16 @@ def make_surface(vertices: Any, friction: float = 0.0, effectors: Iterable[str] 
     if short.size:
         raise TerrainError("degenerate", f"{where}.vertices[{short[0]}]",
                            f"vertices {short[0]} and {(short[0] + 1) % len(array)} coincide")
-    area_vector = 0.5 * np.cross(array, np.roll(array, -1, axis=0)).sum(axis=0)
-    if np.linalg.norm(area_vector) < MIN_EDGE ** 2:
-        raise TerrainError("degenerate", f"{where}.vertices", "the polygon has no area (collinear vertices)")
-    normal = area_vector / np.linalg.norm(area_vector)
-    distance = np.abs((array - array.mean(axis=0)) @ normal)
+    centred = array - array.mean(axis=0)
+    _, spread, axes = np.linalg.svd(centred)
+    if spread[1] < MIN_EDGE:
+        raise TerrainError("degenerate", f"{where}.vertices", "the vertices are collinear (no area)")
+    normal = axes[2]  # of the best-fit plane
+    area = 0.5 * np.cross(array, np.roll(array, -1, axis=0)).sum(axis=0) @ normal
+    if abs(area) < MIN_EDGE ** 2:
+        raise TerrainError("non_convex", f"{where}.vertices", "the polygon crosses itself (it encloses no area)")
+    normal = normal * np.sign(area)  # counter-clockwise about it
+    distance = np.abs(centred @ normal)
     if distance.max() > PLANARITY_TOLERANCE:
         worst = int(distance.argmax())
         raise TerrainError("non_planar", f"{where}.vertices[{worst}]",
