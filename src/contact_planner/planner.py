@@ -114,6 +114,8 @@ class PlannerSettings:
         weight_length: Cost of a step's L1 length (placement) [1/m].
         weight_excess: Cost of a step's length beyond ``comfortable_step`` [1/m].
         weight_com: Cost of a support's CoM L1 distance to its centre (placement) [1/m].
+        weight_clearance: Reward of a sole's clearance inside its polygon beyond the margin (placement) [1/m].
+        max_clearance: Clearance beyond which there is no more reward [m].
         tighten: Shrink of the search's pair test per failed placement [m].
         max_attempts: Searches before the plan is infeasible.
         time_limit: HiGHS time limit of the placement [s].
@@ -135,6 +137,8 @@ class PlannerSettings:
     weight_length: float = 0.1
     weight_excess: float = 1.0
     weight_com: float = 1.0
+    weight_clearance: float = 10.0
+    max_clearance: float = 0.05
     tighten: float = 0.03
     max_attempts: int = 3
     time_limit: float = 5.0
@@ -540,8 +544,11 @@ class SurfacePlanner:
             surface_of.append(int(holds[side_index].surfaces[path[j + 1][side_index]]))
             rotation.append(surface_rotation(surface.normal_world, yaws[j]))
             g, h = self._inner_edges(surface, mover[j], rotation[j])
+            clearance = int(prog.add(1, 0.0)[0])  # beyond the margin, up to max_clearance (rewarded)
+            prog.upper[clearance] = s.max_clearance
+            prog.cost[clearance] = -s.weight_clearance
             for row, bound in zip(g, h):
-                prog.row([(p[j][a], row[a]) for a in range(3)], -np.inf, bound)
+                prog.row([(p[j][a], row[a]) for a in range(3)] + [(clearance, 1.0)], -np.inf, bound)
             prog.row([(p[j][a], surface.normal_world[a]) for a in range(3)], surface.offset, surface.offset)
 
         def position(name: str, last: int) -> tuple[list[tuple[int, float]], np.ndarray]:
