@@ -50,6 +50,7 @@ TARGET_LAYERS: dict[str, int] = {
     "proxy_learning": 1, "proxy_learning.proxy": 0, "proxy_learning.gmm": 0,
     "proxy_learning.__main__": 3, "proxy_learning.figures": 3, "proxy_learning.effect": 3,
     "wb_ik": 1, "wb_ik.__main__": 3, "wb_ik.sim.__main__": 3, "wb_ik.sim.node": 2,
+    "contact_planner": 1,
 }
 LAYER_NAMES = ("core", "libraries", "ROS adapters", "applications")
 

@@ -14,7 +14,8 @@ from contact_planner import (PlannerSettings, PlanningError, RobotReach, Surface
                              make_surface, make_terrain)
 from contact_planner.planner import yaw_of
 from contact_planner.reach import common_com
-from contact_planner.scenarios import debris_terrain, standing_start, stairs_goal, stairs_terrain
+from centroidal_lpg.experiments.debris_terrain import debris_terrain
+from contact_planner.scenarios import standing_start, stairs_goal, stairs_terrain
 from contact_planner.terrain import MAX_SURFACES, MAX_VERTICES
 from proxy_learning import KinematicProxy
 

@@ -151,10 +151,12 @@ def make_surface(vertices: Any, friction: float = 0.0, effectors: Iterable[str] 
     if array.size == 0:
         raise TerrainError("empty", f"{where}.vertices", "the polygon has no vertex")
     if array.ndim != 2 or array.shape[1] != 3:
-        raise TerrainError("bad_field", f"{where}.vertices", f"vertices must be [x, y, z] each, got shape {array.shape}")
+        raise TerrainError("bad_field", f"{where}.vertices",
+                           f"vertices must be [x, y, z] each, got shape {array.shape}")
     bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
     if bad.size:
-        raise TerrainError("non_finite", f"{where}.vertices[{bad[0]}]", f"vertex is not finite: {array[bad[0]].tolist()}")
+        raise TerrainError("non_finite", f"{where}.vertices[{bad[0]}]",
+                           f"vertex is not finite: {array[bad[0]].tolist()}")
     if len(array) > MAX_VERTICES:
         raise TerrainError("too_many_vertices", f"{where}.vertices", f"{len(array)} vertices, at most {MAX_VERTICES}")
     if len(array) < 3:
