@@ -32,7 +32,8 @@ import annotations`` keeps it a string); the others are checked by value."""
 
 @dataclass(frozen=True)
 class OcpSettings:
-    """Settings of the centroidal OCP (paper eq. 20).
+    """Settings of the centroidal OCP (paper eq. 20). The measurements behind
+    the defaults: docs/ocp.md, "Why the defaults".
 
     Attributes:
         control: ``forces`` (one 3D force per contact point, Lorentz cones)
@@ -41,20 +42,10 @@ class OcpSettings:
         weight_com_acceleration: w_c in w_c ||ddc||^2 [s^4/m^2 per s].
         weight_angular_momentum_rate: w_L in w_L ||dL/m||^2 (per unit mass).
         weight_angular_momentum: Weight of ||L/m||^2 [s/m^4 per s] (trapezoid
-            on each interval): the rate term alone lets L build up (the cost
-            is nearly flat along L: at 0 the handrail climb drifted to 50-94
-            kg m^2/s, and with only the ``max_body_rate`` bound it sat near
-            the bound, median 3.9 kg m^2/s; at 10, 1.2). 10, as Table II
-            (``DebrisConfig.weight_angular_momentum``).
+            on each interval): the rate term alone lets L build up. 10, as
+            Table II (``DebrisConfig.weight_angular_momentum``).
         weight_proxy: Weight of -sum_i log p_i(c) (kinematic proxy). Table II
-            uses 10 (``DebrisConfig.weight_proxy``), not the default: TALOS's
-            learned density over double support has a local maximum at CoM
-            height 0.90 m and its global one at 0.65-0.70 m, and at 10 the
-            receding horizon of the flat walk (H = 2 s, 100 Hz) left the
-            upper one for the lower from t = 3.4 s on (CoM 0.88 -> 0.64 m;
-            offline, at H = 1-1.5 s and at weights 3 or 5 it stayed at 0.88 m).
-            With ||L/m||^2 also at 10 the point-force OCP of the flat walk
-            (fatrop) hit the iteration cap.
+            uses 10 (``DebrisConfig.weight_proxy``), not the default.
         weight_force_regularization: Weight of sum ||f_hat||^2 (forces only;
             it selects one force distribution among the equivalent ones).
         weight_control_rate: Weight of ||du/dt||^2 in weight units (keeps
@@ -67,18 +58,12 @@ class OcpSettings:
         linear_cone_rows: Facet rows reserved per phase for ``linear``.
         proxy_nodes: Quadrature of the proxy integral on each interval:
             ``gauss`` (the Gauss-Legendre nodes) or ``midpoint`` (one
-            evaluation at the exact mid-interval CoM). On the flat walk both
-            took 22 iterations to the same optimum (proxy term -14.4105 vs
-            -14.4107) and midpoint evaluated the Hessian 2.5x faster.
+            evaluation at the exact mid-interval CoM).
         proxy_mode: ``product`` (eq. 12, sum of log-densities) or ``min``.
         cwc_alpha: Inner scaling of the quadratic CWC: a number (paper used
             0.3) or ``tuned``, the paper's on-line dichotomy per phase
             (Sec. IV-C, ``cwc.tune_alpha``) between the certified alpha
-            (about 1/5) and 1/sqrt(5). On tilted single supports a fixed 0.3
-            can exclude every standing wrench, so the motion keeps
-            accelerating (debris: 20 of 100 difficult crossings failed the
-            IK's CoM tracking at 0.3; tuned per phase, alpha ranged
-            0.19-0.45 and their CoM RMS fell from 16-19 mm to 1-3 mm).
+            (about 1/5) and 1/sqrt(5).
         cone_smoothing: epsilon of the smooth cones, in weight units: a force
             satisfies mu f_n >= sqrt(||f_t||^2 + eps^2), inside the cone.
         intervals_per_second: Shooting intervals per second of motion.
@@ -88,12 +73,7 @@ class OcpSettings:
         solver: NLP solver (``fatrop`` or ``ipopt``), chosen by
             tests/benchmarks/bench_ocp.py.
         max_iterations: Iteration cap of one solve.
-        tolerance: Overall KKT tolerance of the solver. 1e-4 by measurement:
-            on Exp. 1 and 2 (wrench) the primal residual reached 1e-10 within
-            ~20 iterations while the dual residual stalled near 5e-5 under the
-            inertia correction, so 1e-6 ran into the iteration cap; at 1e-4
-            they converge in 15 and 18 iterations, gaps 3e-10 and 8e-10, costs
-            within 0.1 % of the 1e-6 iterate.
+        tolerance: Overall KKT tolerance of the solver (1e-4, by measurement).
         barrier_init_warm: The same for warm-started solves (receding
             horizon); ``None`` for the measured default (``warm_barrier``).
         solver_warm: NLP solver of warm-started solves (receding horizon;
@@ -101,9 +81,8 @@ class OcpSettings:
             the measured default (``warm_solver_name``).
         compiled: Evaluate the NLP's functions (Hessian of the Lagrangian,
             Jacobians) as C compiled once per problem size and cached
-            (:mod:`.compiled`) instead of CasADi's SX virtual machine: about
-            3x faster per iteration, at the price of one gcc run (seconds to
-            a minute) the first time a size is built on a machine.
+            (:mod:`.compiled`) instead of CasADi's SX virtual machine, at the
+            price of one gcc run the first time a size is built on a machine.
         barrier_init: Initial barrier parameter of the interior-point
             solver; ``None`` for the measured default (``initial_barrier``).
         duration_bounds: ``None`` (the phase durations are parameters, the
@@ -112,10 +91,7 @@ class OcpSettings:
             duration in the sequence (paper eq. 20, Delta t_s). Relative
             bounds, so one setting fits every sequence; the at-rest tail
             after the sequence keeps its length. Offline solves only
-            (:class:`~centroidal_lpg.mpc.RecedingHorizon` rejects it). The
-            cost favours slow motions (less acceleration, and -log p < 0
-            where the proxy densities exceed 1): on the flat walk every phase
-            went to ``high``.
+            (:class:`~centroidal_lpg.mpc.RecedingHorizon` rejects it).
         keep_total_duration: With ``duration_bounds``, keep the sum of the
             phase durations at its nominal value, so the solver only
             redistributes time among the phases.
@@ -125,9 +101,7 @@ class OcpSettings:
             and of the alpha tuning) uses mu_eff = (1 - margin) mu
             (``effective_friction``), so no planned force needs more than
             1 - margin of the friction the plan declares. 0.1 by default: the
-            robot's force tracking and the contacts' real mu both err, and at
-            0 the planned forces sat on the cone's edge (|f_t| / (mu f_n) =
-            1.000 on every scenario).
+            robot's force tracking and the contacts' real mu both err.
         max_body_rate: omega_max [rad/s] of the angular-momentum bound
             ||L|| <= L_max = lambda_max(I_G) omega_max at every node but the
             first (fixed by x0), I_G the robot's composite (locked) inertia
@@ -137,16 +111,13 @@ class OcpSettings:
             turning at omega_max about its principal axis of largest inertia:
             bounding the norm keeps it independent of the robot's heading
             (about the vertical, whose inertia is 3.7 kg m^2 for TALOS, it
-            allows 4.5 omega_max). 0.3 rad/s (TALOS: L_max = 4.9 kg m^2/s):
-            without a bound the handrail climb carried up to 50-94 kg m^2/s;
-            0.5 rad/s solved the same (docs/ocp.md).
+            allows 4.5 omega_max). 0.3 rad/s (TALOS: L_max = 4.9 kg m^2/s).
         rest_centred: The at-rest penalty (``weight_rest``) also pulls the
             CoM's horizontal position onto the centre of the final phase's
             feet (the mean of their positions; every contact's if it has no
             foot), so the robot ends at rest on both feet evenly, not
-            wherever the motion stopped (at 10-11 cm from the centre, with
-            86-92 % of the weight on one foot, on the flat walk without it).
-            A term of the rest penalty in [m^2], weighted by ``weight_rest``.
+            wherever the motion stopped. A term of the rest penalty in [m^2],
+            weighted by ``weight_rest``.
         landing_ramp_s: Time [s] over which a landing contact's force ramps
             in from 0 at its touch-down (the OCP module docstring: at a node
             tau [s] after the touch-down it carries at most rho = tau /
@@ -237,15 +208,9 @@ class OcpSettings:
 
     @property
     def initial_barrier(self) -> float:
-        """``barrier_init``, or by default 1e-3 (it halved the iterations of
-        cold and warm-started solves against 1e-1 on the flat walk), and 3e-3
-        for forces with fatrop. The iteration count of the point-force problem
-        is erratic in the barrier (Exp. 1 / flat walk / Exp. 2 / Exp. 3:
-        70 / 33 / 184 / 119 iterations at 1e-3, 81 / 31 / 40 / 64 at 2e-3,
-        25 / 40 / 29 / 61 at 3e-3, 42 / 18 / 103 / 48 at 5e-3, 29 / 23 / 42 /
-        cap at 1e-2); 3e-3 is the one value tried that converged in fewer
-        than 65 iterations on all four. ipopt keeps 1e-3 (the debris
-        benchmark's FWC runs were made with it)."""
+        """``barrier_init``, or by default 1e-3, and 3e-3 for forces with
+        fatrop (ipopt keeps 1e-3: the debris benchmark's FWC runs were made
+        with it)."""
         if self.barrier_init is not None:
             return self.barrier_init
         return 3e-3 if self.control == "forces" and self.solver == "fatrop" else 1e-3
@@ -253,12 +218,9 @@ class OcpSettings:
     @property
     def warm_solver_name(self) -> str:
         """``solver_warm``, or by default ipopt for forces and ``solver``
-        otherwise. fatrop 1.1.8 re-initialises the multipliers of every solve
-        (bound multipliers to 1, equality ones by least squares), so a
-        warm-started point-force window still took 26-32 iterations (p50) on
-        the flat walk at 100 Hz; ipopt starts from the shifted primal and dual
-        iterate (``CentroidalOcp.shift_duals``) and took 1 (p99 8): solve p99
-        1.5x the wrench's instead of 6.7x, same run (docs/ocp.md)."""
+        otherwise: ipopt starts from the shifted primal and dual iterate
+        (``CentroidalOcp.shift_duals``), fatrop 1.1.8 re-initialises the
+        multipliers of every solve."""
         if self.solver_warm is not None:
             return self.solver_warm
         return "ipopt" if self.control == "forces" else self.solver
@@ -266,11 +228,7 @@ class OcpSettings:
     @property
     def warm_barrier(self) -> float:
         """``barrier_init_warm``, or by default 1e-5, and 1e-3 for forces on
-        fatrop (``warm_solver_name``). Wrench: on the flat walk's 2 s windows
-        1e-5 took 5 iterations where 1e-3 took 7; 1e-6 stalled on some windows
-        (97 iterations). Forces on fatrop: at 1e-5, 163 of the flat walk's 640
-        ticks at 100 Hz failed (fatrop status 1) and the rest took 32
-        iterations (p50); at 1e-3, 3 failed, same p50."""
+        fatrop (``warm_solver_name``)."""
         if self.barrier_init_warm is not None:
             return self.barrier_init_warm
         return 1e-3 if self.control == "forces" and self.warm_solver_name == "fatrop" else 1e-5
