@@ -76,10 +76,11 @@ def _made(records: list[dict], config, requested: int) -> list[dict]:
 
 
 def run_table2(args: argparse.Namespace, out: Path) -> dict:
-    from .debris_run import read_records, run_debris
+    from .debris_run import read_records, restore_records, run_debris
 
     count = _requested(args)
     records_path = out / "debris_records.jsonl"
+    restore_records(records_path)  # a fresh clone resumes from the committed .gz
     start = time.perf_counter()
     run_debris(count, records_path, _debris_config(args), workers=args.workers, resume=not args.no_resume)
     print(f"debris: {time.perf_counter() - start:.0f} s")
@@ -94,11 +95,15 @@ def _debris_config(args: argparse.Namespace):
 
 def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict]) -> dict:
     """debris.json from the records made with this command's debris config."""
-    from .debris_run import summarize
+    from .debris_run import publish_records, summarize
     from .report import table2_markdown
 
     config = _debris_config(args)
     made = _made(records, config, requested)
+    records_path = out / "debris_records.jsonl"
+    if len(made) == 2 * requested and records_path.is_file():
+        # the run is complete: its records, compressed, are what gets committed
+        print(f"wrote {publish_records(records_path)}")
     if records and not made:
         # e.g. records of another IK revision or OCP weights: keep the debris.json they gave, say why
         ours = config.key

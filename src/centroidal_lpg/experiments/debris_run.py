@@ -13,6 +13,7 @@ IK tracks them again instead of solving every OCP anew (:func:`run_debris`).
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import hashlib
 import json
 import os
@@ -402,18 +403,60 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     return [done[item] for item in items if item in done]
 
 
+def compressed_records(path: Path) -> Path:
+    """The commit-ready form of a records file: ``<name>.gz`` beside it."""
+    path = Path(path)
+    return path if path.suffix == ".gz" else path.with_name(path.name + ".gz")
+
+
 def read_records(path: Path) -> list[dict]:
-    """Records of a JSON-lines file (a truncated last line is ignored)."""
+    """Records of a JSON-lines file, plain or gzip (a truncated last line is ignored).
+
+    ``path`` names the working file (``debris_records.jsonl``, not committed); when it
+    does not exist, the committed ``debris_records.jsonl.gz`` beside it is read.
+    """
     path = Path(path)
     if not path.is_file():
-        return []
+        path = compressed_records(path)
+        if not path.is_file():
+            return []
+    text = gzip.decompress(path.read_bytes()).decode() if path.suffix == ".gz" else path.read_text()
     records = []
-    for line in path.read_text().splitlines():
+    for line in text.splitlines():
         try:
             records.append(json.loads(line))
         except json.JSONDecodeError:
             continue
     return records
+
+
+def restore_records(path: Path) -> int:
+    """Start the working records file from the committed ``.gz`` when it is missing
+    (a fresh clone), so that a resumed run appends to every earlier record.
+
+    Returns:
+        The number of records restored (0: the working file exists, or no ``.gz``).
+    """
+    path, packed = Path(path), compressed_records(path)
+    if path.is_file() or not packed.is_file():
+        return 0
+    text = gzip.decompress(packed.read_bytes()).decode()
+    path.write_text(text)
+    return len(text.splitlines())
+
+
+def publish_records(path: Path) -> Path:
+    """Write the commit-ready ``<name>.gz`` of a complete run's working records file.
+
+    The bytes depend on the records alone (no timestamp or file name in the gzip
+    header): publishing the same records twice changes nothing in git.
+    """
+    path, packed = Path(path), compressed_records(path)
+    partial = packed.with_name(packed.name + ".partial")
+    with partial.open("wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as sink:
+        sink.write(path.read_bytes())
+    partial.replace(packed)  # never a half-written .gz
+    return packed
 
 
 def matching(records: list[dict], config: DebrisConfig) -> list[dict]:
