@@ -114,6 +114,7 @@ class PlannerSettings:
         weight_length: Cost of a step's L1 length (placement) [1/m].
         weight_excess: Cost of a step's length beyond ``comfortable_step`` [1/m].
         weight_com: Cost of a support's CoM L1 distance to its centre (placement) [1/m].
+        weight_level: Cost of the final stance's height difference between the feet (search) [1/m].
         weight_clearance: Reward of a sole's clearance inside its polygon beyond the margin (placement) [1/m].
         max_clearance: Clearance beyond which there is no more reward [m].
         tighten: Shrink of the search's pair test per failed placement [m].
@@ -137,6 +138,7 @@ class PlannerSettings:
     weight_length: float = 0.1
     weight_excess: float = 1.0
     weight_com: float = 1.0
+    weight_level: float = 2.0
     weight_clearance: float = 10.0
     max_clearance: float = 0.05
     tighten: float = 0.03
@@ -476,7 +478,10 @@ class SurfacePlanner:
         pair &= (lateral >= wide) | (np.abs(along) >= long)
         pair &= np.linalg.norm(offset, axis=2) <= self.robot.reach.max_contact_separation
         centre = 0.5 * (left.positions[None, :, :2] + right.positions[:, None, :2])
-        reach_goal = pair & np.all(np.abs(centre - goal) <= s.goal_tolerance, axis=2)
+        rise = np.abs(left.positions[None, :, 2] - right.positions[:, None, 2])
+        # the final stance: centred on the goal, preferably level (at rest on one step, not astride two)
+        at_goal = pair & np.all(np.abs(centre - goal) <= s.goal_tolerance, axis=2)
+        final = np.where(at_goal, s.weight_level * rise, np.inf)
         way = goal - 0.5 * (left.positions[0, :2] + right.positions[0, :2])
         way = way / max(np.linalg.norm(way), 1e-9)
 
@@ -507,14 +512,14 @@ class SurfacePlanner:
                 cost = np.min(cost[:, cols, None] + moves[mover][None, cols, :], axis=1)
             cost = np.where(pair, cost, np.inf)
             layers.append(cost)
-            reached = np.where(reach_goal, cost, np.inf).min()
+            reached = (cost + final).min()
             if reached < best:
                 best, best_layer = reached, k + 1
             if not np.isfinite(cost).any() or cost.min() >= best:
                 break  # every step costs: no longer path is cheaper
         if best_layer < 0:
             return None
-        state = np.unravel_index(np.argmin(np.where(reach_goal, layers[best_layer], np.inf)), pair.shape)
+        state = np.unravel_index(np.argmin(layers[best_layer] + final), pair.shape)
         path = [(int(state[0]), int(state[1]))]
         for k in range(best_layer, 0, -1):
             r, l = path[-1]
