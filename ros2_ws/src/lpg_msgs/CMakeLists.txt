@@ -28,6 +28,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CentroidalState.msg"
   "msg/CentroidalTrajectory.msg"
   "msg/SolverStatus.msg"
+  "msg/ContactSurface.msg"
+  "msg/Terrain.msg"
   DEPENDENCIES std_msgs geometry_msgs builtin_interfaces
 )
 

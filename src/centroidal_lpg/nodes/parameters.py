@@ -12,6 +12,8 @@ from ..ocp.settings import CONTROLS, OcpSettings
 if TYPE_CHECKING:
     from rclpy.node import Node
 
+    from contact_planner import PlannerSettings
+
     from wb_ik import IkSettings
 
 Value = bool | int | float | str
@@ -129,6 +131,29 @@ def contact_sequence_specs(settings: OcpSettings) -> list[ParameterSpec]:
         ParameterSpec("lpg_node", "/lpg", "The lpg node whose horizon and control this node follows",
                       read_only=True),
     ]
+
+
+def contact_planner_specs() -> list[ParameterSpec]:
+    """The contact_planner node's parameters (fixed once it runs)."""
+    return [
+        ParameterSpec("robot", "talos", "The robot to plan for", read_only=True),
+        ParameterSpec("world_frame", "world", "The only frame terrains and goals may name ('' counts as it)",
+                      read_only=True),
+        ParameterSpec("reach_mass", 0.9, "Probability mass of the proxy's region that bounds each foot's reach",
+                      "-", low=0.0, high=1.0, open_low=True, read_only=True),
+        ParameterSpec("max_steps", 24, "Most steps of a plan", "-", low=1, high=200, read_only=True),
+        *[ParameterSpec(f"{name}_duration", default, f"{name.capitalize()} phase of the plans", "s", low=0.0,
+                        high=60.0, open_low=True, read_only=True)
+          for name, default in (("initial", 1.0), ("swing", 0.8), ("support", 0.2), ("final", 1.0))],
+    ]
+
+
+def planner_settings(values: dict[str, Value]) -> "PlannerSettings":
+    """The PlannerSettings of the contact_planner node's parameter ``values``."""
+    from contact_planner import PlannerSettings, Timing  # only the planner's node pays for its imports
+
+    timing = Timing(*(float(values[f"{name}_duration"]) for name in ("initial", "swing", "support", "final")))
+    return PlannerSettings(max_steps=int(values["max_steps"]), timing=timing)
 
 
 IK_STEP = "next IK step"

@@ -1,0 +1,118 @@
+"""The contact_planner node in-process (issue 22): a terrain and a goal in, a plan that
+contact_sequence accepts out; bad terrain and a goal in another frame get one ERROR each."""
+
+from __future__ import annotations
+
+import fcntl
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+from geometry_msgs.msg import PoseStamped
+
+from pipeline_fixtures import RosGraph, lpg_msgs
+
+from centroidal_lpg.contacts import validate_sequence
+from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_PLAN, QOS_STREAM, TOPIC_PLAN, TOPIC_STATUS
+from centroidal_lpg.nodes.contact_planner_node import ContactPlannerNode
+from centroidal_lpg.nodes.contact_sequence_node import ContactSequenceNode
+from centroidal_lpg.nodes.conversions import plan_from_msg
+from centroidal_lpg.nodes.terrain_conversions import terrain_from_msg, terrain_to_msg
+from centroidal_lpg.robot import load_robot_config
+from contact_planner.scenarios import stairs_goal, stairs_terrain
+
+DOMAINS = range(215, 221)
+"""This issue's DDS domains; locked like conftest.py's, so that no two test processes share one."""
+
+
+@pytest.fixture
+def graph() -> Iterator[RosGraph]:
+    folder = Path(tempfile.gettempdir()) / "multicontact_lpg_dds_domains"
+    folder.mkdir(exist_ok=True)
+    for domain in DOMAINS:
+        handle = open(folder / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        ros = RosGraph(domain)
+        try:
+            yield ros
+        finally:
+            ros.close()
+            handle.close()
+        return
+    pytest.skip("every domain of 215-220 is held by another test process")
+
+
+def _wire(graph: RosGraph, with_sequence: bool = False):
+    planner = graph.add(ContactPlannerNode(context=graph.context))
+    sequencer = graph.add(ContactSequenceNode(context=graph.context)) if with_sequence else None
+    helper = graph.node("contact_planner_test")
+    plans, statuses = [], []
+    helper.create_subscription(lpg_msgs.ContactPlan, TOPIC_PLAN, plans.append, QOS_PLAN)
+    helper.create_subscription(lpg_msgs.SolverStatus, TOPIC_STATUS, statuses.append, QOS_STREAM)
+    terrain = helper.create_publisher(lpg_msgs.Terrain, "terrain", QOS_LATCHED)
+    goal = helper.create_publisher(PoseStamped, "goal", QOS_PLAN)
+    graph.spin_until(lambda: planner.count_subscribers(TOPIC_STATUS) >= 1
+                     and helper.count_subscribers("goal") >= 1 and helper.count_publishers(TOPIC_PLAN) >= 1,
+                     "discovery", 30.0)
+    return planner, sequencer, plans, statuses, terrain, goal
+
+
+def _goal(x: float, y: float, frame: str = "world") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.orientation.w = x, y, 1.0
+    return msg
+
+
+def _mine(statuses):
+    return [s for s in statuses if s.source == "contact_planner"]
+
+
+def test_terrain_and_goal_give_a_plan_contact_sequence_accepts(graph):
+    planner, sequencer, plans, statuses, terrain, goal = _wire(graph, with_sequence=True)
+    terrain.publish(terrain_to_msg(stairs_terrain(rise=0.15)))
+    graph.spin_until(lambda: any(s.error_reason == "terrain" for s in _mine(statuses)), "terrain answer")
+    goal.publish(_goal(*stairs_goal()))
+    graph.spin_until(lambda: plans and sequencer.accepted >= 1, "a plan, accepted")
+    answers = _mine(statuses)
+    assert [s.error_reason for s in answers] == ["terrain", "planned"]
+    assert answers[-1].level == lpg_msgs.SolverStatus.OK
+    robot = load_robot_config("talos")
+    sequence = validate_sequence(plan_from_msg(plans[0], robot, 1), tuple(robot.effectors), robot.reach,
+                                 robot.default_friction)
+    final = sequence.phases[-1].contacts
+    assert {p.effector for p in final} == {"left_sole", "right_sole"}
+    assert all(abs(p.position_world[2] - 0.9) < 1e-6 for p in final)  # on the top of six 15 cm stairs
+    assert abs(sum(p.position_world[0] for p in final) / 2 - stairs_goal()[0]) <= 0.1 + 1e-9
+    assert plans[0].header.frame_id == "world" and len(plans[0].steps) >= 12
+
+
+def test_bad_terrain_and_a_foreign_goal_get_one_error_each(graph):
+    planner, _, plans, statuses, terrain, goal = _wire(graph)
+    good = terrain_to_msg(stairs_terrain())
+    bad = terrain_to_msg(stairs_terrain())
+    corners = bad.surfaces[2].vertices
+    dent = corners[1]  # moved inside the triangle of the other three: the polygon turns back there
+    dent.x = (corners[0].x + corners[2].x + corners[3].x) / 3
+    dent.y = (corners[0].y + corners[2].y + corners[3].y) / 3
+    terrain.publish(bad)
+    graph.spin_until(lambda: _mine(statuses), "the refusal")
+    goal.publish(_goal(*stairs_goal()))  # no valid terrain yet
+    graph.spin_until(lambda: len(_mine(statuses)) >= 2, "no terrain")
+    goal.publish(_goal(1.0, 0.0, frame="map"))
+    graph.spin_until(lambda: len(_mine(statuses)) >= 3, "the frame refusal")
+    refused, no_terrain, frame = _mine(statuses)[:3]
+    assert refused.level == lpg_msgs.SolverStatus.ERROR and refused.error_reason == "non_convex"
+    assert refused.error_field.startswith("surfaces[2].vertices") and "refused terrain" in refused.message
+    assert (no_terrain.error_reason, frame.error_reason, frame.error_field) == ("no_terrain", "bad_frame",
+                                                                                 "header.frame_id")
+    assert planner.terrain is None and not plans
+    terrain.publish(good)  # a valid terrain with the goal set: planned at once
+    graph.spin_until(lambda: plans and len(_mine(statuses)) >= 5, "a plan after the good terrain")
+    assert [s.error_reason for s in _mine(statuses)[3:]] == ["terrain", "planned"]
+    assert len(terrain_from_msg(good).surfaces) == 7
