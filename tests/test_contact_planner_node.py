@@ -116,3 +116,15 @@ def test_bad_terrain_and_a_foreign_goal_get_one_error_each(graph):
     graph.spin_until(lambda: plans and len(_mine(statuses)) >= 5, "a plan after the good terrain")
     assert [s.error_reason for s in _mine(statuses)[3:]] == ["terrain", "planned"]
     assert len(terrain_from_msg(good).surfaces) == 7
+
+
+def test_serve_runs_the_planner_only_when_asked(tmp_path):
+    from centroidal_lpg.serve import node_processes, parse_args
+
+    plain = [node.name for node in node_processes(parse_args([]), tmp_path / "bag")]
+    processes = node_processes(parse_args(["--planner"]), tmp_path / "bag")
+    assert "contact_planner" not in plain
+    assert [node.name for node in processes] == plain + ["contact_planner"]
+    planner = processes[-1]
+    assert planner.ready_topic == "/contact_plan"
+    assert planner.command[2:5] == ["centroidal_lpg.nodes.contact_planner_node", "--robot", "talos"]

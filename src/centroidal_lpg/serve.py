@@ -82,6 +82,8 @@ class ServeOptions:
     params_file: str = ""
     given: frozenset[str] = frozenset({"rate", "horizon"})
     """The options the command line gave: only those override a params file's values."""
+    planner: bool = False
+    """Run the contact_planner node too (terrain and goal in, plans out)."""
 
     def flags(self, *names: str) -> list[str]:
         """``--rate 100`` etc. for a node's command line, only for the options the command line gave."""
@@ -146,6 +148,9 @@ def node_processes(options: ServeOptions, bag: Path) -> list[NodeProcess]:
     nodes.append(NodeProcess("contact_sequence", python + [
         "centroidal_lpg.nodes.contact_sequence_node", "--robot", options.robot, "--scenario", options.scenario,
         "--start-delay", "1.0", *options.flags("horizon")] + follow, "/contact_sequence"))
+    if options.planner:
+        nodes.append(NodeProcess("contact_planner", python + ["centroidal_lpg.nodes.contact_planner_node", "--robot",
+                                                              options.robot] + follow, "/contact_plan"))
     if options.sim:
         # its time stays at 0 until the scenario's sequence (the plan is timed on the physics' clock), and
         # never runs more than two lpg periods ahead of the lpg's newest horizon (a loaded machine slows the
@@ -330,6 +335,7 @@ def serve_processes(options: ServeOptions) -> list[Path]:
 def serve_single_process(options: ServeOptions) -> list[Path]:
     """Every node in this process on the wall clock; returns the bag."""
     # heavy (CasADi, Pinocchio, the OCP build), and only this mode needs them here
+    from .nodes.contact_planner_node import ContactPlannerNode
     from .nodes.contact_sequence_node import ContactSequenceNode
     from .nodes.ik_node import IkNode
     from .nodes.lpg_node import LpgNode
@@ -371,6 +377,9 @@ def serve_single_process(options: ServeOptions) -> list[Path]:
         nodes.append(ContactSequenceNode(**params(robot=options.robot, scenario=options.scenario, start_delay=1.0,
                                                   **{k: v for k, v in given.items() if k == "horizon"})))
         executor.add_node(nodes[-1])
+        if options.planner:
+            nodes.append(ContactPlannerNode(**params(robot=options.robot)))
+            executor.add_node(nodes[-1])
         wait_recorded()
         _ready(options, bag)
         stop.wait()
@@ -416,6 +425,8 @@ def parse_args(argv: list[str] | None = None) -> ServeOptions:
     parser.add_argument("--live-port", type=int, default=8765, help="Foxglove WebSocket port on 127.0.0.1 (0: off)")
     parser.add_argument("--compiled", action="store_true", help="compiled OCP functions (first run: gcc)")
     parser.add_argument("--max-restarts", type=int, default=3, help="restarts per node before giving up")
+    parser.add_argument("--planner", action="store_true", help="the contact_planner node too: a terrain on "
+                        "/terrain and a goal on /goal become plans (docs/contact_planning.md)")
     args = parser.parse_args(argv)
     if args.sim and (args.single_process or not args.scenario):
         parser.error("--sim runs one process per node and needs --scenario (where the robot stands)")
@@ -429,7 +440,7 @@ def parse_args(argv: list[str] | None = None) -> ServeOptions:
     horizon = args.horizon if args.horizon is not None else float(from_file.get("horizon", DEFAULT_HORIZON))
     return ServeOptions(args.robot, rate, horizon, args.control, args.bag, args.single_process,
                         args.scenario, args.sim, args.live_port, args.compiled, args.max_restarts,
-                        args.params_file, given)
+                        args.params_file, given, args.planner)
 
 
 def lpg_parameters_in(path: Path) -> dict:
