@@ -1,4 +1,5 @@
-# From a clean clone: `make demo` (a run, a bag, a report), `make test` (the tests) and
+# From a clean clone: `make demo` (a run, a bag, a report), `make test` (the tests; `make
+# test-quick` the unit tests) and
 # `make serve` (the suite, waiting for plans on contact_plan until Ctrl-C).
 SHELL := /bin/bash
 PYTHON ?= python3.11
@@ -22,7 +23,7 @@ QUICK ?=
 # SIM=1: `make demo` simulates the robot in MuJoCo (closed loop).
 SIM ?=
 
-.PHONY: setup demo demo-sim demo-processes serve bag-info bag-plot test bench paper clean
+.PHONY: setup demo demo-sim demo-processes serve bag-info bag-plot test test-quick bench paper clean
 
 setup: $(MSGS_STAMP)
 
@@ -83,6 +84,10 @@ bag-plot: setup
 
 test: setup browser-deps
 	$(RUN) python -m pytest -q -p no:cacheprovider tests
+
+# The fast lane: the unit tests only (no ROS graph, nothing marked slow; tests/conftest.py marks them).
+test-quick: setup
+	$(RUN) python -m pytest -q -p no:cacheprovider -m unit tests
 
 bench: setup
 	$(RUN) for b in tests/benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done

@@ -1,10 +1,14 @@
 """Shared helpers of the ROS pipeline tests (test_msgs_*, test_pipeline_*,
-test_recorder_*, test_bad_input*): an isolated DDS domain per test process
-and the short plans they run."""
+test_recorder_*, test_bad_input*): an isolated DDS domain per test process,
+the short plans they run, and :class:`RosGraph` (an rclpy context with its
+executor and nodes) behind the ``ros`` fixtures of ``conftest.py``."""
 
 from __future__ import annotations
 
 import os
+import threading
+import time
+from typing import Any, Callable
 
 import pytest
 
@@ -17,6 +21,79 @@ def domain_id_for(offset: int) -> int:
     """A DDS domain for this test process: 120..214 (no clash with the
     default 0 of other engineers' runs; ports stay below 65535)."""
     return 120 + (os.getpid() * 7 + offset) % 95
+
+
+def spin_until(condition: Callable[[], bool], what: str, timeout_s: float = 60.0,
+               step: Callable[[], Any] | None = None) -> None:
+    """Call ``step`` (default: sleep 10 ms) until ``condition()`` holds.
+
+    Args:
+        condition: What to wait for.
+        what: Named in the failure message.
+        timeout_s: How long to wait [s].
+        step: One step of progress, e.g. ``executor.spin_once`` (None: an executor
+            spins in another thread, so only time needs to pass).
+
+    Raises:
+        AssertionError: ``condition`` did not hold within ``timeout_s``.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out after {timeout_s:g} s waiting for {what}"
+        if step is None:
+            time.sleep(0.01)
+        else:
+            step()
+
+
+class RosGraph:
+    """An rclpy context on its own DDS domain, one executor, and the nodes to destroy.
+
+    Made by the ``ros`` / ``ros_mt`` fixtures of conftest.py, closed after the test:
+    the executor is shut down (its thread joined), every added node destroyed, the
+    context shut down.
+    """
+
+    def __init__(self, domain_id: int, multithreaded: bool = False) -> None:
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+        self.domain_id = domain_id
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        kind = MultiThreadedExecutor if multithreaded else SingleThreadedExecutor
+        self.executor = kind(context=self.context)
+        self.nodes: list[Any] = []
+        self._thread: threading.Thread | None = None
+
+    def add(self, node: Any) -> Any:
+        """Spin ``node`` on the executor and destroy it at the end; returns it."""
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def node(self, name: str) -> Any:
+        """A plain helper node (subscriptions, publishers of the test), added."""
+        return self.add(rclpy.create_node(name, context=self.context))
+
+    def spin_in_background(self) -> None:
+        """Spin the executor in a daemon thread until :meth:`close`."""
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+
+    def spin_until(self, condition: Callable[[], bool], what: str, timeout_s: float = 60.0) -> None:
+        """:func:`spin_until` on this graph: spins the executor itself unless it spins
+        in the background already."""
+        step = None if self._thread is not None else (lambda: self.executor.spin_once(timeout_sec=0.01))
+        spin_until(condition, what, timeout_s, step)
+
+    def close(self) -> None:
+        """Stop the executor, destroy the nodes, shut the context down."""
+        self.executor.shutdown()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        for node in self.nodes:
+            node.destroy_node()
+        self.context.try_shutdown()
 
 
 SHORT_PLAN = """

@@ -6,15 +6,10 @@ plan is accepted and keeps its place in the id sequence."""
 from __future__ import annotations
 
 import math
-import threading
-import time
 
 import pytest
 
-from pipeline_fixtures import domain_id_for, lpg_msgs
-
-import rclpy
-from rclpy.executors import MultiThreadedExecutor
+from pipeline_fixtures import lpg_msgs
 
 from centroidal_lpg.nodes.common import QOS_LATCHED, QOS_PLAN, QOS_STREAM
 from centroidal_lpg.nodes.contact_sequence_node import ContactSequenceNode
@@ -129,54 +124,37 @@ def bad_plans() -> list[tuple[str, lpg_msgs.ContactPlan, tuple[str, int, str]]]:
     return cases
 
 
-def test_each_bad_plan_gets_its_error_and_the_next_valid_plan_is_accepted():
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id_for(2))
-    node = ContactSequenceNode(context=context)
-    user = rclpy.create_node("user", context=context)
+def test_each_bad_plan_gets_its_error_and_the_next_valid_plan_is_accepted(ros_mt):
+    node = ros_mt.add(ContactSequenceNode(context=ros_mt.context))
+    user = ros_mt.node("user")
     statuses: list = []
     sequences: list = []
     user.create_subscription(lpg_msgs.SolverStatus, "lpg/status", statuses.append, QOS_STREAM)
     user.create_subscription(lpg_msgs.ContactSequence, "contact_sequence", sequences.append, QOS_LATCHED)
     publisher = user.create_publisher(lpg_msgs.ContactPlan, "contact_plan", QOS_PLAN)
-    executor = MultiThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.add_node(user)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    ros_mt.spin_in_background()
+    wait = ros_mt.spin_until
 
-    def wait(condition, timeout_s=60.0):
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            assert time.monotonic() < deadline, "timed out"
-            time.sleep(0.01)
-
-    try:
-        wait(lambda: publisher.get_subscription_count() > 0 and node.status_publisher.get_subscription_count() > 0)
-        publisher.publish(valid_plan())
-        wait(lambda: len(sequences) == 1 and len(statuses) == 1)
-        assert sequences[0].plan_id == 1 and statuses[-1].level == lpg_msgs.SolverStatus.OK
-        for name, plan, (reason, phase, field) in bad_plans():
-            before = len(statuses)
-            publisher.publish(plan)
-            wait(lambda: len(statuses) > before)
-            status = statuses[-1]
-            assert status.source == "contact_sequence", name
-            assert status.level == lpg_msgs.SolverStatus.ERROR, name
-            assert (status.error_reason, status.error_phase, status.error_field) == (reason, phase, field), name
-            assert status.active_plan_id == 1, name  # the accepted plan stays active
-            assert reason in status.message and status.message, name
-        assert len(sequences) == 1  # nothing rejected was published
+    wait(lambda: publisher.get_subscription_count() > 0 and node.status_publisher.get_subscription_count() > 0,
+         "discovery")
+    publisher.publish(valid_plan())
+    wait(lambda: len(sequences) == 1 and len(statuses) == 1, "the first plan's sequence and answer")
+    assert sequences[0].plan_id == 1 and statuses[-1].level == lpg_msgs.SolverStatus.OK
+    for name, plan, (reason, phase, field) in bad_plans():
         before = len(statuses)
-        publisher.publish(valid_plan(0.1))
-        wait(lambda: len(sequences) == 2 and len(statuses) > before)
-        assert sequences[1].plan_id == 2 and statuses[-1].level == lpg_msgs.SolverStatus.OK
-        assert statuses[-1].error_reason == "accepted"
-        assert len(node.rejected) == len(bad_plans())
-        assert len(statuses) == len(bad_plans()) + 2  # one answer per plan
-    finally:
-        executor.shutdown()
-        thread.join(timeout=5)
-        node.destroy_node()
-        user.destroy_node()
-        context.try_shutdown()
+        publisher.publish(plan)
+        wait(lambda: len(statuses) > before, f"the answer to {name}")
+        status = statuses[-1]
+        assert status.source == "contact_sequence", name
+        assert status.level == lpg_msgs.SolverStatus.ERROR, name
+        assert (status.error_reason, status.error_phase, status.error_field) == (reason, phase, field), name
+        assert status.active_plan_id == 1, name  # the accepted plan stays active
+        assert reason in status.message and status.message, name
+    assert len(sequences) == 1  # nothing rejected was published
+    before = len(statuses)
+    publisher.publish(valid_plan(0.1))
+    wait(lambda: len(sequences) == 2 and len(statuses) > before, "the next valid plan")
+    assert sequences[1].plan_id == 2 and statuses[-1].level == lpg_msgs.SolverStatus.OK
+    assert statuses[-1].error_reason == "accepted"
+    assert len(node.rejected) == len(bad_plans())
+    assert len(statuses) == len(bad_plans()) + 2  # one answer per plan

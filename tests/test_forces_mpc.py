@@ -12,6 +12,7 @@ Speed is measured by tests/benchmarks/bench_forces_mpc.py, not here.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from centroidal_lpg.dynamics import G0
 from centroidal_lpg.mpc import RecedingHorizon
@@ -43,6 +44,7 @@ def _cone_excess(result, sequence, settings: OcpSettings, weight: float) -> floa
     return excess
 
 
+@pytest.mark.slow  # 22 s of make test-quick at load 6 (2026-12-18)
 def test_forces_converge_on_every_tick_of_the_first_steps(robot, sequence):
     settings = OcpSettings(control="forces")  # warm ticks on ipopt (OcpSettings.warm_solver_name)
     mpc = RecedingHorizon(robot, settings, horizon_s=2.0)

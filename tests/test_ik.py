@@ -258,6 +258,7 @@ def test_zero_time_step_evaluates_without_moving():
 
 
 # -------------------------------------------------------- feasibility report
+@pytest.mark.slow  # 144 s of make test-quick at load 6 (2026-12-18)
 def test_report_flags_torques_and_limit_violations():
     robot = load_robot("talos")
     sequence = feet_sequence(phases=[0.5])

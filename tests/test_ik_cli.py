@@ -7,6 +7,7 @@ import pytest
 from wb_ik.__main__ import main
 
 
+@pytest.mark.slow  # 75 s of make test-quick at load 6 (2026-12-18)
 def test_cli_tracks_a_motion_reports_and_plots(tmp_path, capsys):
     # With an effort limit of 0.05 N m the crawl is tracked but not feasible.
     weak = tmp_path / "ik.yaml"

@@ -7,25 +7,16 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pytest
 
-from pipeline_fixtures import domain_id_for, rclpy
-
-
-@pytest.fixture(scope="module")
-def context():
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id_for(91))
-    yield context
-    rclpy.try_shutdown(context=context)
+import pipeline_fixtures  # noqa: F401  (skips without rclpy and the built lpg_msgs)
 
 
-def run_references(context, node, count: int):
+def run_references(ros, node, count: int):
     """Feed the first ``count`` references of a quasi-static TALOS walk to ``node``
-    and collect what it publishes on joint_states, ik/centroidal_state and lpg/status."""
+    and collect, on the ``ros`` graph, what it publishes on joint_states,
+    ik/centroidal_state and lpg/status."""
     from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
     from lpg_msgs.msg import SolverStatus
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
@@ -39,38 +30,31 @@ def run_references(context, node, count: int):
     robot = load_robot("talos")
     sequence = talos_flat_walk()
     reference = quasi_static_reference(robot, sequence)
-    listener = rclpy.create_node("ik_listener", context=context)
+    listener = ros.node("ik_listener")
     received = {"joint_states": [], "trajectory": [], "state": [], "status": []}
     listener.create_subscription(JointState, TOPIC_JOINT_STATES, received["joint_states"].append, QOS_STREAM)
     listener.create_subscription(JointTrajectory, TOPIC_JOINT_TRAJECTORY, received["trajectory"].append, QOS_STREAM)
     listener.create_subscription(CentroidalStateMsg, TOPIC_IK_STATE, received["state"].append, QOS_STREAM)
     listener.create_subscription(SolverStatus, TOPIC_STATUS, received["status"].append, QOS_STREAM)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(listener)
-    try:
-        for _ in range(20):  # discovery
-            executor.spin_once(timeout_sec=0.05)
-        start = 100.0
-        node._on_sequence(sequence_to_msg(sequence, start, "world"))
-        for k in range(count):
-            state = reference.state_at(0.01 * k)
-            node.on_reference(state_to_msg(state, start, sequence.plan_id, "world",
-                                           contact_points_world(sequence, robot.config, state.time)))
-        for _ in range(100):
-            executor.spin_once(timeout_sec=0.02)
-            if len(received["joint_states"]) >= count and len(received["state"]) >= count:
-                break
-    finally:
-        listener.destroy_node()
+    for _ in range(20):  # discovery
+        ros.executor.spin_once(timeout_sec=0.05)
+    start = 100.0
+    node._on_sequence(sequence_to_msg(sequence, start, "world"))
+    for k in range(count):
+        state = reference.state_at(0.01 * k)
+        node.on_reference(state_to_msg(state, start, sequence.plan_id, "world",
+                                       contact_points_world(sequence, robot.config, state.time)))
+    ros.spin_until(lambda: len(received["joint_states"]) >= count and len(received["state"]) >= count,
+                   f"{count} joint states and centroidal states", timeout_s=10.0)
     return robot, reference, received
 
 
-def test_joint_states_and_trajectory_carry_the_torques(context):
+def test_joint_states_and_trajectory_carry_the_torques(ros):
     from centroidal_lpg.nodes.ik_node import IkNode
 
-    node = IkNode(context=context)
+    node = IkNode(context=ros.context)
     try:
-        robot, reference, received = run_references(context, node, 10)
+        robot, reference, received = run_references(ros, node, 10)
     finally:
         node.destroy_node()
     states, trajectories = received["joint_states"], received["trajectory"]
@@ -91,15 +75,15 @@ def test_joint_states_and_trajectory_carry_the_torques(context):
     assert not [s for s in received["status"] if s.error_reason == "dynamics_infeasible"]
 
 
-def test_an_infeasible_step_warns_at_once_naming_the_joint(context):
+def test_an_infeasible_step_warns_at_once_naming_the_joint(ros):
     from lpg_msgs.msg import SolverStatus
 
     from centroidal_lpg.nodes.ik_node import IkNode
 
-    node = IkNode(context=context)
+    node = IkNode(context=ros.context)
     node.dynamics.limits = dataclasses.replace(node.dynamics.limits, effort=np.full(len(node.joint_names), 1e-3))
     try:
-        _, _, received = run_references(context, node, 5)
+        _, _, received = run_references(ros, node, 5)
     finally:
         node.destroy_node()
     warnings = [s for s in received["status"] if s.error_reason == "dynamics_infeasible"]

@@ -282,6 +282,7 @@ def test_receding_horizon_reports_failure_without_a_plan(robot, sequence):
     assert not result.ok and result.trajectory is None and "not finite" in result.message
 
 
+@pytest.mark.slow  # 36 s (a gcc build) of make test-quick at load 6 (2026-12-18)
 def test_compiled_ocp_is_the_interpreted_one_and_is_cached(robot, sequence, wrench_solution, tmp_path, monkeypatch):
     monkeypatch.setenv("LPG_CACHE_DIR", str(tmp_path))
     compiled = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)

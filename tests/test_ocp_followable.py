@@ -86,6 +86,7 @@ def test_walk_forces_keep_the_friction_margin(robot, sequence, control):
     assert max_friction_ratio(solution.trajectory, sequence, robot.mass * G0) <= 1 - margin + SOLVER_SLACK
 
 
+@pytest.mark.slow  # its plan takes 15 s of make test-quick at load 6 (2026-12-18)
 def test_handrail_forces_keep_the_friction_margin(robot, handrail, handrail_plan):
     """Feet and the gripper on the rail (mu 0.7) included."""
     assert max_friction_ratio(handrail_plan, handrail, robot.mass * G0) <= 1 - 0.2 + SOLVER_SLACK

@@ -16,6 +16,8 @@ from centroidal_lpg.viz.markers import MarkerAction, MarkerType
 from viz_fixtures import assert_tf_matches_joint_states, write_test_bag
 
 REPO = Path(__file__).resolve().parents[1]
+# The module's bag (a 1.5 s IK motion with meshes) took 184 s of make test-quick at load 6 (2026-12-18).
+pytestmark = pytest.mark.slow
 FOXGLOVE_TOPICS = ("/robot_description", "/tf", "/tf_static", "/markers/contacts", "/markers/com",
                    "/markers/forces", "/markers/robot", "/markers/terrain")
 
