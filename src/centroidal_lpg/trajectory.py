@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .contacts import boundary_index
-from .dynamics import GRAVITY  # noqa: F401  (re-exported for the IK and the simulator)
+from .dynamics import GRAVITY  # (also re-exported for the IK and the simulator)
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,17 @@ class CentroidalTrajectory:
         return int(self.knot_phases[k])
 
     def state_at(self, time: float) -> CentroidalState:
-        """State at ``time`` [s]: cubic Hermite in (c, dc/dt), linear in the
-        rest; clamped to the grid."""
+        """State at ``time`` [s], clamped to the grid.
+
+        Between knots whose states integrate into each other by the OCP's
+        scheme (the CoM acceleration and the contact torque about a fixed
+        point affine in time, :func:`interval_state`), the state is that
+        integral, so that a state taken here (the MPC's next initial state, a
+        published reference) is one the planned forces produce. Elsewhere
+        (hand-made or resampled trajectories) it is a cubic Hermite in
+        (c, dc/dt) and linear in the rest. Forces and the CoM acceleration
+        are linear either way.
+        """
         t = float(np.clip(time, self.times[0], self.times[-1]))
         k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2))
         h = self.times[k + 1] - self.times[k]
@@ -108,9 +117,61 @@ class CentroidalTrajectory:
         def lerp(a: np.ndarray) -> np.ndarray:
             return (1 - s) * a[k] + s * a[k + 1]
 
+        forces = {name: lerp(f) for name, f in self.contact_forces.items()}
+        if h > 0:
+            exact = interval_state(self, k, t - self.times[k])
+            end = interval_state(self, k, h)
+            scale = 1.0 + np.abs(np.concatenate([self.com_velocity[k + 1], self.angular_momentum[k + 1] / self.mass]))
+            error = np.abs(np.concatenate([end[1] - self.com_velocity[k + 1],
+                                           (end[3] - self.angular_momentum[k + 1]) / self.mass])) / scale
+            if error.max() <= INTEGRATION_TOLERANCE:
+                return CentroidalState(t, exact[0], exact[1], exact[2], exact[3], exact[4], forces)
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
         com = h00 * self.com[k] + h10 * h * self.com_velocity[k] + h01 * self.com[k + 1] \
             + h11 * h * self.com_velocity[k + 1]
         return CentroidalState(t, com, lerp(self.com_velocity), lerp(self.com_acceleration),
-                               lerp(self.angular_momentum), lerp(self.angular_momentum_rate),
-                               {name: lerp(f) for name, f in self.contact_forces.items()})
+                               lerp(self.angular_momentum), lerp(self.angular_momentum_rate), forces)
+
+
+INTEGRATION_TOLERANCE = 1e-6
+"""Largest mismatch [m/s, m^2/s per (1 + |value|)] between a knot and the
+integral of the previous one for :meth:`CentroidalTrajectory.state_at` to
+use the integral (the OCP's constraint tolerance is 1e-8 to 1e-6)."""
+
+_GAUSS_NODES = np.array([0.5 - np.sqrt(15) / 10, 0.5, 0.5 + np.sqrt(15) / 10])
+_GAUSS_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
+
+
+def interval_state(trajectory: CentroidalTrajectory, k: int, tau: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(c, dc/dt, d2c/dt2, L, dL/dt) at ``tau`` [s] after knot ``k``, integrated by the
+    OCP's scheme over the interval [k, k + 1]: c'' affine (so c is a cubic) and
+    the contact torque about the world origin W = sum p x f affine, with
+    ``d(L + m c x dc)/dt = W + m c x g``; the gravity term (a cubic) is
+    integrated exactly by 3-node Gauss-Legendre."""
+    h = trajectory.times[k + 1] - trajectory.times[k]
+    m = trajectory.mass
+    c0, v0 = trajectory.com[k], trajectory.com_velocity[k]
+    a0, a1 = trajectory.com_acceleration[k], trajectory.com_acceleration[k + 1]
+    jerk = (a1 - a0) / h
+
+    def com(t: float | np.ndarray) -> np.ndarray:
+        t = np.asarray(t)[..., None]
+        return c0 + v0 * t + a0 * t**2 / 2 + jerk * t**3 / 6
+
+    def contact_torque(j: int) -> np.ndarray:  # W at knot j from its L rate: dL/dt = W + m c x g - m c x c''
+        c, a = trajectory.com[j], trajectory.com_acceleration[j]
+        return trajectory.angular_momentum_rate[j] - m * np.cross(c, GRAVITY) + m * np.cross(c, a)
+
+    w0, w1 = contact_torque(k), contact_torque(k + 1)
+    c = com(tau)
+    velocity = v0 + a0 * tau + jerk * tau**2 / 2
+    acceleration = a0 + jerk * tau
+    nodes = _GAUSS_NODES * tau
+    gravity_moment = tau * (_GAUSS_WEIGHTS @ (m * np.cross(com(nodes), GRAVITY)))
+    momentum_about_origin = (trajectory.angular_momentum[k] + m * np.cross(c0, v0)
+                             + w0 * tau + (w1 - w0) * tau**2 / (2 * h) + gravity_moment)
+    angular_momentum = momentum_about_origin - m * np.cross(c, velocity)
+    torque = w0 + (w1 - w0) * tau / h
+    rate = torque + m * np.cross(c, GRAVITY) - m * np.cross(c, acceleration)
+    return c, velocity, acceleration, angular_momentum, rate
