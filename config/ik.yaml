@@ -9,16 +9,13 @@ qp:
   eps_abs: 1.0e-7            # ProxQP absolute tolerance on the KKT residuals
   max_iter: 500
   regularization: 1.0e-6     # keeps the Hessian definite when tasks leave directions free
-com:                         # PD on c, dc/dt plus the reference d2c/dt2
-  weight: 1000.0
-  kp: 400.0
-  kd: 40.0
+com:                         # PD on c, dc/dt plus the reference d2c/dt2; soft gains because the
+  weight: 10000.0            # feedback is a force the plan does not have (m kp |e|: the base rows'
+  kp: 25.0                   # residual with the planned forces, bound 1 % of m g in config/check.yaml)
+  kd: 10.0
 angular_momentum:            # L_c through the centroidal momentum matrix: dL = A_g,ang a + (dA_g v)_ang
-  weight: 0.0                # off: plans carry L no arm motion produces (CWC: 40-110 kg m^2/s on
-                             # debris); at 0.02 it cost CoM tracking (Table II: 2 of 1309 failures).
-                             # LPG plans (issue 19), weight 0 -> 0.05 (kd 2): L RMS error flat 3.23 -> 2.52,
-                             # exp1 4.27 -> 2.98, exp2 3.24 -> 2.97, exp3 5.17 -> 5.11 kg m^2/s; CoM RMS
-                             # <= 1.2 mm; but arm torques: exp2 1.93 -> 6.70 x the limit (docs/ik.md)
+  weight: 10.0               # [1/(N m)^2 relative to the CoM's 1/(m/s^2)^2]: the whole body's L tracks the
+                             # plan's within 1 kg m^2/s, with the torques in their limits (limits below)
   kd: 10.0                   # [1/s] on L_ref - L (L is already a velocity)
 trunk:                       # base level, facing the mean heading (yaw) of the effectors' targets
   weight: 10.0
@@ -41,6 +38,7 @@ limits:
   position_margin: 0.005     # [rad] kept from each URDF position limit
   horizon: 0.05              # [s] accelerations must keep q in limits over this horizon too
   velocity_fraction: 1.0     # of the URDF velocity limit
+  effort_fraction: 0.9       # of the URDF effort limits: |M a + h - J^T f_ref| per joint, with the plan's forces
 swing_yield:                 # the swing weight scaled by (com_error / |CoM error|)^2 above com_error,
   com_error: 0.01            # [m] and back to full from `landing` of the swing to touch-down; without
   landing: 0.7               # it a swing pulled a hard debris plan's CoM 13.8 mm RMS off (7.6 mm with)

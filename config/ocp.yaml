@@ -11,7 +11,8 @@ cone_smoothing: 1.0e-2           # epsilon of the smooth cones [weight units]
 # cost weights (>= 0); the robot's weight m g is the unit of forces
 weight_com_acceleration: 10.0    # ||ddc||^2
 weight_angular_momentum_rate: 10.0  # ||dL/m||^2
-weight_angular_momentum: 10.0    # ||L/m||^2 (Table II: 10): keeps L near 0 inside its bound (docs/ocp.md)
+weight_angular_momentum: 1000.0  # ||L/m||^2 (Table II: 10): a plan whose L the whole body can produce
+                                 # (sustained L is not: the arms reach their limits; docs/ik.md)
 weight_proxy: 1.0                # -sum log p(c) (Table II: 10; at 10 the flat walk's receding
                                  # horizon squats to a 0.64 m CoM: OcpSettings.weight_proxy)
 weight_force_regularization: 1.0e-2  # sum ||f||^2 (forces only)

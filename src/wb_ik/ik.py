@@ -58,6 +58,9 @@ class IkStep:
             [m/s^2, rad/s^2, N m] by task name (``com``, ``angular_momentum``,
             ``trunk``, ``posture``, ``swing:<effector>``, ``contact:<effector>``).
         solve_time_s: Wall time of the step [s].
+        torque_relaxed: No acceleration kept the joint torques within
+            ``limits.effort_fraction`` of their limits (with the reference's
+            forces): the step was solved without those rows.
     """
 
     time: float
@@ -68,6 +71,7 @@ class IkStep:
     status: str
     residuals: dict[str, float]
     solve_time_s: float
+    torque_relaxed: bool = False
 
 
 def swing_share(rule: SwingYield, interval: SwingInterval, time_s: float, com_error: float) -> float:
@@ -153,9 +157,13 @@ class WholeBodyIk:
         self._cost_targets = np.zeros(max_rows)
         self._eq_rows = np.zeros((sum(e.dim for e in self._effectors), nv))
         self._eq_targets = np.zeros(len(self._eq_rows))
-        n_in = len(self.limits.v_index)
-        self._limit_rows = np.zeros((n_in, nv))
-        self._limit_rows[np.arange(n_in), self.limits.v_index] = 1.0
+        n_joints = len(self.limits.v_index)
+        # Joint torques within their effort limits: rows below the acceleration bounds, filled per step.
+        self._torque_limited = np.flatnonzero(self.limits.effort > 0) if self.settings.limits.effort_fraction > 0 \
+            else np.zeros(0, dtype=int)
+        self._limit_rows = np.zeros((n_joints + len(self._torque_limited), nv))
+        self._limit_rows[np.arange(n_joints), self.limits.v_index] = 1.0
+        self._dynamics_data = self.model.createData()  # crba/nonLinearEffects, apart from the tasks' data
         self._diagonal = np.arange(nv) * (nv + 1)  # flat indices of the Hessian's diagonal
         self._qps: dict[int, proxqp.dense.QP] = {}
         self.q = self.q_posture.copy()
@@ -241,6 +249,7 @@ class WholeBodyIk:
             desired = reference.angular_momentum_rate + gains.kd * (reference.angular_momentum - momentum.rate)
             add_cost("angular_momentum", gains.weight, momentum.jacobian, desired - momentum.drift)
 
+        external = np.zeros(model.nv)  # sum J^T f of the reference's contact forces [N, N m]
         n_eq = 0
         eq_blocks: list[tuple[str, int, int]] = []
         held: list[tuple[_Effector, pin.SE3]] = []  # effectors in contact and their anchors
@@ -261,6 +270,13 @@ class WholeBodyIk:
                     anchor = self._anchors[key] = placement.copy()
                 error = placement_error(anchor.translation, anchor.rotation, placement)
                 held.append((effector, anchor))
+                planned = reference.contact_forces.get(effector.name)
+                if planned is not None and len(self._torque_limited):
+                    # The reference's point forces as one wrench at the frame origin, world axes.
+                    forces = np.asarray(planned, dtype=float).reshape(-1, 3)
+                    offsets = effector.footprint @ placement.rotation.T
+                    wrench = np.concatenate([forces.sum(axis=0), np.cross(offsets, forces).sum(axis=0)])
+                    external += terms.jacobian[:dim].T @ wrench[:dim]
                 contact = settings.contact
                 self._eq_rows[n_eq:n_eq + dim] = terms.jacobian[:dim]
                 self._eq_targets[n_eq:n_eq + dim] = (contact.kp * error - contact.kd * terms.rate
@@ -310,7 +326,17 @@ class WholeBodyIk:
         # dt = 0 evaluates the step without moving; the bounds then use the horizon alone.
         lower, upper = self.limits.acceleration_bounds(q, v, dt if dt > 0 else settings.limits.horizon,
                                                        settings.limits)
+        if len(self._torque_limited):
+            lower, upper = self._torque_rows(q, v, external, lower, upper)
         a, status = self._solve(hessian, gradient, n_eq, lower, upper)
+        torque_relaxed = False
+        if status != proxqp.QPSolverOutput.PROXQP_SOLVED and len(self._torque_limited):
+            # No motion keeps the torques in their limits with the reference's forces (or the
+            # solver says so): track without them; the inverse dynamics then names the joint.
+            n_joints = len(self.limits.v_index)
+            lower[n_joints:], upper[n_joints:] = -UNBOUNDED, UNBOUNDED
+            a, status = self._solve(hessian, gradient, n_eq, lower, upper)
+            torque_relaxed = True
         ok = status == proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(a)))
         if not np.all(np.isfinite(a)):
             a = -v / max(dt, settings.limits.horizon)  # brake rather than integrate garbage
@@ -332,7 +358,21 @@ class WholeBodyIk:
             if held:
                 self._project_contacts(held)
         return IkStep(time_s + max(dt, 0.0), self.q, self.v, a, ok, status.name, residuals,
-                      _time.perf_counter() - started)
+                      _time.perf_counter() - started, torque_relaxed)
+
+    def _torque_rows(self, q: np.ndarray, v: np.ndarray, external: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fill the torque rows of the inequalities: ``tau = M_j a + h_j - (J^T f_ref)_j``
+        within ``effort_fraction`` of the effort limits; returns the bounds of
+        every inequality row (the acceleration bounds, then the torque bounds)."""
+        model, data = self.model, self._dynamics_data
+        pin.crba(model, data, q)
+        mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T  # crba fills the upper triangle only
+        rows = self.limits.v_index[self._torque_limited]
+        self._limit_rows[len(self.limits.v_index):] = mass_matrix[rows]
+        bias = pin.nonLinearEffects(model, data, q, v)[rows] - external[rows]
+        effort = self.settings.limits.effort_fraction * self.limits.effort[self._torque_limited]
+        return np.concatenate([lower, -effort - bias]), np.concatenate([upper, effort - bias])
 
     def _project_contacts(self, held: list[tuple[_Effector, pin.SE3]]) -> None:
         """Post-stabilisation of the contacts (Ascher et al. 1995): move the
@@ -400,7 +440,9 @@ class WholeBodyIk:
             qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self._qps[n_eq] = qp
         else:
-            qp.update(H=hessian, g=gradient, A=eq_rows, b=eq_targets, l=lower, u=upper)
+            # C changes only through the torque rows (the mass matrix of the new q)
+            qp.update(H=hessian, g=gradient, A=eq_rows, b=eq_targets,
+                      C=self._limit_rows if len(self._torque_limited) else None, l=lower, u=upper)
             qp.solve()
             if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED:
                 # after a jump of the reference (a restarted lpg) the previous solution is a poor start
@@ -492,7 +534,7 @@ class WholeBodyIk:
             lower = np.where(limited, low - positions, -UNBOUNDED)
             upper = np.where(limited, high - positions, UNBOUNDED)
             qp.init(hessian, gradient, eq_rows if n_eq else None, eq_targets if n_eq else None,
-                    self._limit_rows, lower, upper)
+                    self._limit_rows[:len(self.limits.v_index)], lower, upper)
             qp.solve()
             step = qp.results.x
             if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE \

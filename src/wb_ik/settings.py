@@ -80,11 +80,16 @@ class LimitSettings:
         horizon: The bounds keep q within limits over one step and over this
             horizon at constant acceleration [s].
         velocity_fraction: Fraction of the URDF velocity limit allowed [-].
+        effort_fraction: Fraction of the URDF effort limit the joint torques
+            of the step may use, with the reference's contact forces
+            (``|M_j a + h_j - (J^T f_ref)_j| <= fraction * effort``); 0 leaves
+            the torques out of the QP [-].
     """
 
     position_margin: float = 0.005
     horizon: float = 0.05
     velocity_fraction: float = 1.0
+    effort_fraction: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -288,9 +293,10 @@ class IkSettings:
         if self.qp.eps_abs <= 0 or self.qp.max_iter < 1 or self.qp.regularization <= 0:
             raise ConfigError(source, "qp", "eps_abs > 0, max_iter >= 1, regularization > 0")
         if self.limits.position_margin < 0 or self.limits.horizon <= 0 \
-                or not 0 < self.limits.velocity_fraction <= 1:
+                or not 0 < self.limits.velocity_fraction <= 1 or not 0 <= self.limits.effort_fraction <= 1:
             raise ConfigError(source, "limits",
-                              "position_margin >= 0, horizon > 0, velocity_fraction in (0, 1]")
+                              "position_margin >= 0, horizon > 0, velocity_fraction in (0, 1], "
+                              "effort_fraction in [0, 1]")
         if self.swing_shape.clearance < 0 or not 0 < self.swing_shape.lift_fraction <= 0.5:
             raise ConfigError(source, "swing_shape", "clearance >= 0, lift_fraction in (0, 0.5]")
         if self.swing_yield.com_error < 0 or not 0 <= self.swing_yield.landing < 1:
