@@ -306,6 +306,12 @@ class InverseDynamics:
         else:
             qp.update(*arguments)
             qp.solve()
+            if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+                # The slack form is always feasible (f = 0 meets every cone): a warm start that
+                # ends "primal infeasible" is a poor start (seen after touch-downs); start over.
+                qp.settings.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+                qp.solve()
+                qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return qp.results.x.copy(), qp.results.z.copy(), qp.results.info.status.name
 
     def solve(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, loads: list[ContactLoad]) -> DynamicsResult:
@@ -334,8 +340,13 @@ class InverseDynamics:
         slack = x[n_f:n_f + 6]
         if n_f and float(np.abs(x[n_f:]).max()) <= tolerance:
             # A slack this small is the weight's price, not a violation: the least-norm
-            # force change that removes it meets the base rows to round-off.
-            f += base_rows.T @ np.linalg.lstsq(base_rows @ base_rows.T, slack, rcond=None)[0]
+            # force change that removes it meets the base rows to round-off. It is weighted by
+            # each point's load so that an unloaded corner stays unloaded (not pulled).
+            normals = np.concatenate([np.tile(load.rotation[:, 2], (len(load.planned), 1)) for load in problem.loads])
+            load_share = np.repeat(np.maximum(np.einsum("pi,pi->p", f.reshape(-1, 3), normals), 0.0), 3)
+            weights = load_share if load_share.sum() > 0 else np.ones(n_f)
+            weighted = base_rows * weights
+            f += weights * (base_rows.T @ np.linalg.lstsq(weighted @ base_rows.T, slack, rcond=None)[0])
         joint_forces = problem.point_jacobian.T @ f
         tau = b[limits.v_index] - joint_forces[limits.v_index]
         residual = b[:6] - joint_forces[:6]
@@ -346,7 +357,9 @@ class InverseDynamics:
         forces = self._by_effector(problem.loads, f)
         cone_violation = max((float(np.max(self._cone_rows(load) @ forces[load.effector].T)) for load in problem.loads),
                              default=0.0)
-        feasible = (status == "PROXQP_SOLVED" and float(np.abs(residual).max()) <= tolerance
+        # Judged on the forces themselves: an iteration cap that stops at forces meeting every
+        # constraint is not an infeasible step (ProxQP hit it on soles with an unloaded corner).
+        feasible = (bool(np.all(np.isfinite(f))) and float(np.abs(residual).max()) <= tolerance
                     and excess <= tolerance and cone_violation <= tolerance)
         binding = None
         if not feasible:
@@ -357,8 +370,9 @@ class InverseDynamics:
                 row = int(np.argmax(active))
                 binding = problem.labels[row]
                 point = problem.row_points[row]
-                normal = next(load.rotation[:, 2] for load in problem.loads if load.effector == binding.name)
-                if binding.kind == "friction" and float(normal @ f[3 * point:3 * point + 3]) <= tolerance:
+                if binding.kind == "friction" and float(next(
+                        load.rotation[:, 2] for load in problem.loads if load.effector == binding.name)
+                        @ f[3 * point:3 * point + 3]) <= tolerance:
                     # every facet of an unloaded point is active: the contact would have to pull there
                     binding = BindingLimit("unilateral", binding.name)
             else:
