@@ -24,6 +24,8 @@ TOPIC_IK_STATE = "ik/centroidal_state"
 TOPIC_IK_LATEST = "ik/latest_state"
 """The IK's newest state, latched: a restarted lpg resumes from it although the IK is idle."""
 TOPIC_BASE_POSE = "ik/base_pose"
+TOPIC_BASE_TWIST = "ik/base_twist"
+TOPIC_BASE_ACCEL = "ik/base_accel"
 TOPIC_STATUS = "lpg/status"
 
 QOS_PLAN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,

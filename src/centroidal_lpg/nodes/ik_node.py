@@ -17,7 +17,11 @@ world frame:
   acceleration, angular momentum and its rate of the IK's whole-body motion
   (Pinocchio), i.e. what the robot would actually do; its distance to the reference is the tracking error
   (also on ``ik/latest_state``, latched: where the robot is for a restarted lpg);
-* ``ik/base_pose`` (geometry_msgs/PoseStamped): the free-flyer pose.
+* ``ik/base_pose`` (geometry_msgs/PoseStamped): the free-flyer pose;
+* ``ik/base_twist`` / ``ik/base_accel`` (geometry_msgs/TwistStamped,
+  AccelStamped): the free flyer's velocity v[:6] and acceleration a[:6] in
+  the base frame (Pinocchio's convention), so that the whole-body dynamics
+  of a bag can be checked without differencing the poses.
 
 An IK step that fails reports an ERROR on ``lpg/status`` (source ``ik``) at
 once, and the IK holds its state (a failing streak is reported once a
@@ -37,7 +41,7 @@ import sys
 import traceback
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
 from lpg_msgs.msg import SolverStatus
@@ -53,10 +57,11 @@ from ..contacts import ContactSequence
 from ..rate import RateMonitor
 from ..robot import load_robot
 from ..trajectory import CentroidalState
-from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_POSE, TOPIC_IK_LATEST, TOPIC_IK_STATE,
+from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_ACCEL, TOPIC_BASE_POSE, TOPIC_BASE_TWIST,
+                     TOPIC_IK_LATEST, TOPIC_IK_STATE,
                      TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE, TOPIC_SEQUENCE, TOPIC_STATUS, now_s,
                      status_msg)
-from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_msg, time_from_msg
+from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_msg, time_from_msg, vector_msg
 from .parameters import IK_PREFIX, declare, ik_gain_specs, ik_node_specs, ik_settings_with, refusal
 
 SOURCE = "ik"
@@ -127,6 +132,8 @@ class IkNode(CountingNode):
         self.state_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_IK_STATE, QOS_STREAM)
         self.latest_publisher = self.create_publisher(CentroidalStateMsg, TOPIC_IK_LATEST, QOS_LATCHED)
         self.base_publisher = self.create_publisher(PoseStamped, TOPIC_BASE_POSE, QOS_STREAM)
+        self.base_twist_publisher = self.create_publisher(TwistStamped, TOPIC_BASE_TWIST, QOS_STREAM)
+        self.base_accel_publisher = self.create_publisher(AccelStamped, TOPIC_BASE_ACCEL, QOS_STREAM)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         self.create_subscription(CentroidalStateMsg, TOPIC_REFERENCE, self.on_reference, QOS_STREAM)
@@ -317,6 +324,14 @@ class IkNode(CountingNode):
         pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = \
             (float(x) for x in q[3:7])
         self.base_publisher.publish(pose)
+        twist = TwistStamped()
+        twist.header = header
+        twist.twist.linear, twist.twist.angular = vector_msg(v[:3]), vector_msg(v[3:6])
+        self.base_twist_publisher.publish(twist)
+        accel = AccelStamped()
+        accel.header = header
+        accel.accel.linear, accel.accel.angular = vector_msg(a[:3]), vector_msg(a[3:6])
+        self.base_accel_publisher.publish(accel)
 
 
 def main(argv: list[str] | None = None) -> int:
