@@ -113,6 +113,21 @@ def test_the_proxy_decides_how_high_a_step_can_rise(config):
     assert max(s.patch.position_world[2] for s in plan.steps) == pytest.approx(0.25)
 
 
+def test_the_reach_admits_every_support_of_the_table2_crossings(reach):
+    """The OCP and IK solve these crossings (Table II): the planner's reach must not rule them out."""
+    from centroidal_lpg.experiments.debris import debris_scenario
+
+    tight = RobotReach.load("talos", mass=0.5)
+    ruled_out = 0
+    for set_name in ("simple", "difficult"):
+        for seed in range(5):
+            supports = [[(p.effector, p.position_world, p.rotation_world) for p in phase.contacts]
+                        for phase in debris_scenario(set_name, seed).sequence.phases]
+            assert all(common_com(reach, contacts)[1] >= 0.0 for contacts in supports), (set_name, seed)
+            ruled_out += any(common_com(tight, contacts)[1] < 0.0 for contacts in supports)
+    assert ruled_out >= 3  # the 50 % region is too small for Table II's tilted stones
+
+
 # --- plans -----------------------------------------------------------------------
 
 def _check_plan(plan, terrain, reach, config, goal, settings=PlannerSettings()):
