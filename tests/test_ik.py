@@ -376,6 +376,7 @@ def test_consistent_contact_forces_leave_no_wrench_on_the_free_flyer(robot_name)
     np.testing.assert_allclose(tau[6:], expected[6:], atol=1e-8)
 
 
+@pytest.mark.slow  # 14 s of make test-quick at load 6 (2026-12-18)
 def test_angular_momentum_tracking_reduces_the_whole_body_momentum_error():
     """On TALOS's flat walk (quasi-static reference, L = 0) the swinging legs make
     L; the angular-momentum task (weight 0.05, kd 2) takes part of it back."""

@@ -63,6 +63,7 @@ def test_structured_derivatives_are_the_automatic_ones(case, robot, sequence, qu
                 np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-10 * max(np.abs(theirs).max(), 1.0))
 
 
+@pytest.mark.slow  # a gcc build: 8 s of make test-quick at load 6 (2026-12-18)
 def test_compiled_per_term_costs_are_the_interpreted_ones(robot, sequence, quick_compiles):
     compiled = CentroidalOcp(robot, OcpSettings(control="wrench", compiled=True), INTERVALS)
     automatic = CentroidalOcp(robot, OcpSettings(control="wrench"), INTERVALS)
@@ -72,6 +73,7 @@ def test_compiled_per_term_costs_are_the_interpreted_ones(robot, sequence, quick
         assert mine.cost_terms[name] == pytest.approx(value, rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.slow  # a gcc build: 8 s of make test-quick at load 6 (2026-12-18)
 def test_compiled_distribution_is_the_socp_one(robot, sequence, quick_compiles):
     """The compiled wrench OCP distributes its node wrenches by dual Newton:
     the forces are the SOCPs' (to Clarabel's accuracy), in the cones, and

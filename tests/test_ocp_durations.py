@@ -116,6 +116,7 @@ def test_redistributed_durations_keep_the_total(redistributed, fixed, robot, seq
     assert sum(changed) >= 2
 
 
+@pytest.mark.slow  # 12 s of make test-quick at load 6 (2026-12-18)
 def test_unit_bounds_reproduce_the_fixed_durations(robot, sequence, fixed):
     """Bounds (1, 1) pin every time scale to 1: the fixed-duration problem
     with pinned extra variables, so the same optimum. The iterates differ

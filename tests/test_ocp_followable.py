@@ -92,6 +92,7 @@ def test_handrail_forces_keep_the_friction_margin(robot, handrail, handrail_plan
     assert max_friction_ratio(handrail_plan, handrail, robot.mass * G0) <= 1 - 0.2 + SOLVER_SLACK
 
 
+@pytest.mark.slow  # its plan (the module's handrail fixture) takes 37 s of make test-quick at load 6
 def test_handrail_angular_momentum_stays_within_the_robots_bound(robot, handrail_plan):
     """||L|| <= lambda_max(I_G) omega_max, I_G the composite inertia at the
     reference posture; the climb carried up to 50-94 kg m^2/s without it."""
