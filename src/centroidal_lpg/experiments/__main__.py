@@ -2,7 +2,7 @@
 
     python -m centroidal_lpg.experiments scenarios       # write config/scenarios/exp*.yaml, quadruped_walk.yaml
     python -m centroidal_lpg.experiments table1 [--quick]
-    python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2]
+    python -m centroidal_lpg.experiments table2 [--quick] [--n 1000] [--workers 2] [--address tcp://host:port]
     python -m centroidal_lpg.experiments summarize        # debris.json from the records so far
     python -m centroidal_lpg.experiments status           # the same table, printed only
     python -m centroidal_lpg.experiments compare-ik [--ik r3 --ik r4]  # the records' IKs on the same plans
@@ -82,9 +82,14 @@ def run_table2(args: argparse.Namespace, out: Path) -> dict:
     records_path = out / "debris_records.jsonl"
     restore_records(records_path)  # a fresh clone resumes from the committed .gz
     start = time.perf_counter()
-    run_debris(count, records_path, _debris_config(args), workers=args.workers, resume=not args.no_resume)
-    print(f"debris: {time.perf_counter() - start:.0f} s")
-    return write_summary(args, out, count, read_records(records_path))
+    reports = []
+    run_debris(count, records_path, _debris_config(args), workers=args.workers, resume=not args.no_resume,
+               address=args.address, on_report=reports.append)
+    wall = time.perf_counter() - start
+    print(f"debris: {wall:.0f} s; {reports[0].summary()}")
+    engine = {"engine": reports[0].engine, "engine_workers": reports[0].workers, "wall_s": wall,
+              "retried": reports[0].retried, "failed": [f.key for f in reports[0].failed]}
+    return write_summary(args, out, count, read_records(records_path), engine)
 
 
 def _debris_config(args: argparse.Namespace):
@@ -93,8 +98,10 @@ def _debris_config(args: argparse.Namespace):
     return DebrisConfig(with_ik=not args.no_ik)
 
 
-def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict]) -> dict:
-    """debris.json from the records made with this command's debris config."""
+def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict],
+                  engine: dict | None = None) -> dict:
+    """debris.json from the records made with this command's debris config;
+    ``engine``: the run's engine fields for ``_meta`` (``engine``, ``wall_s``, ...)."""
     from .debris_run import publish_records, summarize
     from .report import table2_markdown
 
@@ -125,7 +132,7 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
                         "records": str(out / "debris_records.jsonl"),
                         "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
                         + (f" --n {requested}" if args.n else "")
-                        + (f" --workers {args.workers}" if args.workers != 2 else "")}
+                        + (f" --workers {args.workers}" if args.workers != 2 else ""), **(engine or {})}
     path = _debris_json(args, out)
     path.write_text(json.dumps(summary, indent=2))
     print(table2_markdown(summary))
@@ -213,7 +220,10 @@ def main(argv: list[str] | None = None) -> int:
                                                         "figures", "readme", "paper"])
     parser.add_argument("--quick", action="store_true", help=f"reduced run ({QUICK_DEBRIS} debris per set, fewer repeats)")
     parser.add_argument("--n", type=int, default=None, help=f"debris scenarios per set (default 1000, quick {QUICK_DEBRIS})")
-    parser.add_argument("--workers", type=int, default=2, help="debris processes")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="debris: local Dask worker processes (0: serially in this process)")
+    parser.add_argument("--address", default=None,
+                        help="debris: a Dask scheduler, tcp://host:port, instead of a local cluster")
     parser.add_argument("--no-ik", action="store_true", help="debris: centroidal only")
     parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
     parser.add_argument("--skip-debris", action="store_true", help="paper: summarize the debris records so far")

@@ -16,18 +16,17 @@ import dataclasses
 import gzip
 import hashlib
 import json
-import os
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import numpy as np
 
 from ..trajectory import CentroidalTrajectory
 from .debris import RANGES, DebrisTiming, debris_scenario
+from .engine import EngineReport, run_tasks
 
 if TYPE_CHECKING:
     from wb_ik import IkSettings, WholeBodyIk
@@ -175,7 +174,7 @@ class DebrisWorker:
         self.solutions = solutions
         self.robot = load_robot("talos")
         self._ocps: dict[tuple[str, int], Any] = {}
-        self._ik = None
+        self._ik_settings: "IkSettings | None" = None
 
     def ocp(self, formulation: str, intervals: int):
         """The OCP of a formulation and size, built on first use."""
@@ -186,13 +185,17 @@ class DebrisWorker:
             self._ocps[key] = CentroidalOcp(self.robot, self.config.ocp_settings(formulation), intervals)
         return self._ocps[key]
 
-    def ik(self):
-        """The whole-body IK, built on first use."""
-        if self._ik is None:
-            from wb_ik import IkSettings, WholeBodyIk
+    def ik(self) -> "WholeBodyIk":
+        """A new whole-body IK (about 1 ms): one per track, because a
+        WholeBodyIk warm-starts its QPs from its previous track's last
+        solution, which made a record depend on what its process had tracked
+        before (CoM RMS 1e-10 apart, and one verdict flipped by a QP failure,
+        between a 2-worker cluster and a serial run of the same 4 crossings)."""
+        from wb_ik import WholeBodyIk
 
-            self._ik = WholeBodyIk(self.robot, IkSettings.from_yaml())
-        return self._ik
+        if self._ik_settings is None:
+            self._ik_settings = _ik_settings()
+        return WholeBodyIk(self.robot, self._ik_settings)
 
     def sequence(self, set_name: str, seed: int) -> "ContactSequence":
         """The crossing of a set and seed (raises PlanError)."""
@@ -249,22 +252,33 @@ class DebrisWorker:
         return solution, result
 
     def run(self, set_name: str, seed: int) -> dict[str, Any]:
-        """One scenario through every formulation; never raises."""
+        """One scenario through every formulation, its OCP successes stored
+        in ``solutions`` (if set); never raises."""
+        record, trajectories = self.crossing(set_name, seed)
+        if self.solutions is not None:
+            for name, trajectory in trajectories.items():
+                save_trajectory(self.solutions / name, trajectory)
+        return record
+
+    def crossing(self, set_name: str, seed: int) -> tuple[dict[str, Any], dict[str, CentroidalTrajectory]]:
+        """One scenario through every formulation: its record and its OCP
+        successes' trajectories by ``solution_name``; never raises."""
         from ..exceptions import PlanError
 
         record: dict[str, Any] = {"set": set_name, "seed": seed, "config": self.config.key, "results": {}}
+        trajectories: dict[str, CentroidalTrajectory] = {}
         try:
             sequence = self.sequence(set_name, seed)
         except PlanError as error:
             record["results"] = {f: {"reason": f"plan_{error.reason}"} for f in FORMULATIONS}
-            return record
+            return record, trajectories
         for formulation in FORMULATIONS:
             result: dict[str, Any] = {"ocp_success": False, "ik_success": False}
             try:
                 solution, fields = self.solve(formulation, sequence)
                 result.update(fields)
-                if result["ocp_success"] and self.solutions is not None:
-                    save_trajectory(self.solutions / solution_name(set_name, seed, formulation), solution.trajectory)
+                if result["ocp_success"]:
+                    trajectories[solution_name(set_name, seed, formulation)] = solution.trajectory
                 if result["ocp_success"] and self.config.with_ik:
                     result.update(self.track(sequence, solution.trajectory))
             except PlanError as error:
@@ -273,11 +287,13 @@ class DebrisWorker:
                 result["reason"] = f"exception_{type(error).__name__}"
                 result["traceback"] = traceback.format_exc(limit=3)
             record["results"][formulation] = result
-        return record
+        return record, trajectories
 
-    def retrack(self, record: dict[str, Any]) -> dict[str, Any]:
+    def retrack(self, record: dict[str, Any], trajectories: dict[str, CentroidalTrajectory] | None = None
+                ) -> dict[str, Any]:
         """``record`` (of this config but another IK) with its IK fields made
-        again from its stored solutions; never raises."""
+        again from its stored solutions (``trajectories`` by ``solution_name``,
+        default read from ``solutions``); never raises."""
         new = {**record, "config": self.config.key, "results": {}}
         sequence = None
         for formulation, old in record["results"].items():
@@ -286,8 +302,10 @@ class DebrisWorker:
                 try:
                     if sequence is None:
                         sequence = self.sequence(record["set"], record["seed"])
-                    path = self.solutions / solution_name(record["set"], record["seed"], formulation)
-                    result.update(self.track(sequence, load_trajectory(path)))
+                    name = solution_name(record["set"], record["seed"], formulation)
+                    trajectory = trajectories[name] if trajectories is not None else \
+                        load_trajectory(self.solutions / name)
+                    result.update(self.track(sequence, trajectory))
                 except Exception as error:  # a scenario must never stop the benchmark
                     result.update(ik_success=False, reason=f"exception_{type(error).__name__}",
                                   traceback=traceback.format_exc(limit=3))
@@ -324,17 +342,23 @@ def load_trajectory(path: Path) -> CentroidalTrajectory:
                                     mass=float(data["mass"]), plan_id=int(data["plan_id"]))
 
 
-_WORKER: DebrisWorker | None = None
+_WORKERS: dict[str, DebrisWorker] = {}
+"""This process's workers, by config (a Dask worker builds its OCPs once per config)."""
 
 
-def _init_worker(config: DebrisConfig, solutions: Path | None) -> None:
-    global _WORKER
-    _WORKER = DebrisWorker(config, solutions)
-
-
-def _run_item(item: tuple[str, int] | dict[str, Any]) -> dict[str, Any]:
-    """A scenario solved, or a record of another IK tracked again."""
-    return _WORKER.retrack(item) if isinstance(item, dict) else _WORKER.run(*item)
+def debris_task(item: tuple[str, int] | tuple[dict[str, Any], dict[str, CentroidalTrajectory]],
+                config: DebrisConfig) -> tuple[dict[str, Any], dict[str, CentroidalTrajectory]]:
+    """One engine task: a (set, seed) crossing solved, or a (record, its stored
+    trajectories) of another IK tracked again. Returns the record and the
+    trajectories to store (none for a retrack): the process that runs the job
+    writes both, so a worker on another machine needs no shared disk."""
+    name = json.dumps(config.key, sort_keys=True)
+    if name not in _WORKERS:
+        _WORKERS[name] = DebrisWorker(config)
+    worker = _WORKERS[name]
+    if isinstance(item[0], dict):
+        return worker.retrack(*item), {}
+    return worker.crossing(*item)
 
 
 def retrackable(record: dict[str, Any], config: DebrisConfig, solutions: Path) -> bool:
@@ -351,14 +375,22 @@ def work_items(count: int, sets: Iterable[str] = tuple(RANGES), first_seed: int 
 
 def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConfig(), workers: int = 2,
                sets: Iterable[str] = tuple(RANGES), resume: bool = True, progress: bool = True,
-               solutions: Path | None = None) -> list[dict]:
+               solutions: Path | None = None, address: str | None = None,
+               on_report: Callable[[EngineReport], None] | None = None) -> list[dict]:
     """Run ``count`` scenarios per set and append their records to ``records_path``.
+
+    The crossings are tasks of the Dask engine (``engine.run_tasks``): a
+    LocalCluster of ``workers`` processes, or the cluster at ``address``.
+    Each crossing is seeded by its (set, seed), so its record does not depend
+    on the worker nor on the order. Records and solutions are written here,
+    as the tasks finish.
 
     Args:
         count: Scenarios per set (seeds 0 .. count - 1).
         records_path: JSON-lines file, one record per scenario.
         config: What to solve.
-        workers: Processes (each builds its OCPs once).
+        workers: Local worker processes (each builds its OCPs once); 0 runs
+            the crossings in this process, one after the other.
         sets: Debris sets to run.
         resume: Skip (set, seed) pairs already in ``records_path``; a
             record that differs from ``config`` only by its IK and whose
@@ -368,12 +400,13 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
             ``debris_solutions`` beside ``records_path``. They go into its
             subfolder ``config.solver_digest``, so that the records of
             another OCP config never meet them.
+        address: A Dask scheduler (``tcp://host:port``) instead of a local cluster.
+        on_report: Called with the engine's report (retried and failed
+            crossings: a failed one has no record, so a resumed run does it).
 
     Returns:
         Every record of the requested items (old and new).
     """
-    from tqdm import tqdm
-
     current = _ik_settings().fingerprint
     if config.with_ik and config.ik != current:
         raise ValueError(f"the run asks for the IK {config.ik}, but config/ik.yaml and this code are {current}")
@@ -387,20 +420,32 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     if not resume:
         records_path.write_text("")
     stored = {(r["set"], r["seed"]): r for r in records if retrackable(r, config, solutions)}
-    todo = [stored.get(item, item) for item in items if item not in done]
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with get_context("spawn").Pool(workers, _init_worker, (config, solutions)) as pool:
-        bar = tqdm(total=len(todo), desc="debris", unit="scenario", disable=not progress)
-        for record in pool.imap_unordered(_run_item, todo):
-            # reopened per record: a long run must survive git replacing the committed file
-            # (checkout, stash), which would leave an open handle writing to a deleted inode
-            with records_path.open("a") as sink:
-                sink.write(json.dumps(record) + "\n")
-            done[(record["set"], record["seed"])] = record
-            bar.update(1)
-        bar.close()
+    todo = [item for item in items if item not in done]
+    tasks = [(stored[item], _stored_trajectories(stored[item], solutions)) if item in stored else item
+             for item in todo]
+
+    def keep(task: Any, result: tuple[dict[str, Any], dict[str, CentroidalTrajectory]]) -> None:
+        record, trajectories = result
+        for name, trajectory in trajectories.items():
+            save_trajectory(solutions / name, trajectory)
+        # reopened per record: a long run must survive git replacing the committed file
+        # (checkout, stash), which would leave an open handle writing to a deleted inode
+        with records_path.open("a") as sink:
+            sink.write(json.dumps(record) + "\n")
+        done[(record["set"], record["seed"])] = record
+
+    report = run_tasks(debris_task, tasks, [f"debris-{s}-{seed}" for s, seed in todo], keep, address=address,
+                       workers=workers, progress=progress, description="debris", config=config)
+    if on_report is not None:
+        on_report(report)
     return [done[item] for item in items if item in done]
+
+
+def _stored_trajectories(record: dict[str, Any], solutions: Path) -> dict[str, CentroidalTrajectory]:
+    """The stored solutions of a record's OCP successes, by ``solution_name``."""
+    names = [solution_name(record["set"], record["seed"], formulation)
+             for formulation, result in record["results"].items() if result.get("ocp_success")]
+    return {name: load_trajectory(solutions / name) for name in names}
 
 
 def compressed_records(path: Path) -> Path:
