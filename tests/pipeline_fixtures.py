@@ -6,6 +6,8 @@ executor and nodes) behind the ``ros`` fixtures of ``conftest.py``."""
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import threading
 import time
 from typing import Any, Callable
@@ -44,6 +46,29 @@ def spin_until(condition: Callable[[], bool], what: str, timeout_s: float = 60.0
             time.sleep(0.01)
         else:
             step()
+
+
+def stop_serve(serve: subprocess.Popen, timeout_s: float) -> int:
+    """Stop a ``python -m centroidal_lpg.serve`` as Ctrl-C does (SIGINT), wait for it,
+    and kill it if it is still running then.
+
+    Args:
+        serve: The suite's process.
+        timeout_s: How long it may take to stop its nodes and close its bag [s].
+
+    Returns:
+        Its exit code.
+
+    Raises:
+        subprocess.TimeoutExpired: It did not exit within ``timeout_s`` (then killed).
+    """
+    serve.send_signal(signal.SIGINT)
+    try:
+        serve.wait(timeout=timeout_s)
+    finally:
+        if serve.poll() is None:
+            serve.kill()
+    return serve.returncode
 
 
 class RosGraph:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline_fixtures import domain_id_for, lpg_msgs
+from pipeline_fixtures import domain_id_for, lpg_msgs, stop_serve
 
 import rclpy  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
@@ -213,12 +213,9 @@ def test_serve_answers_every_plan_survives_faults_and_records_everything(tmp_pat
         assert not refused.successful and "rate" in refused.reason
         time.sleep(2.0)  # a few ticks at the new rate
     finally:
-        serve.send_signal(signal.SIGINT)
         try:
-            serve.wait(timeout=25)
+            stop_serve(serve, 25)
         finally:
-            if serve.poll() is None:
-                serve.kill()
             executor.shutdown()
             spinner.join(timeout=5)
             user.destroy_node()

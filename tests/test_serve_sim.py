@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline_fixtures import domain_id_for, lpg_msgs
+from pipeline_fixtures import domain_id_for, lpg_msgs, stop_serve
 
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -140,12 +140,9 @@ def test_serve_sim_walks_standing_and_runs_a_users_plan(tmp_path):
         _wait(lambda: measured and _stamp(measured[-1]) > end_s + SETTLE_S, "the robot at rest after the plan",
               RUN_S)
     finally:
-        serve.send_signal(signal.SIGINT)
         try:
-            serve.wait(timeout=30)
+            stop_serve(serve, 30)
         finally:
-            if serve.poll() is None:
-                serve.kill()
             executor.shutdown()
             spinner.join(timeout=5)
             user.destroy_node()
