@@ -90,34 +90,27 @@ def test_rss_of_this_process_and_its_children():
     assert bench.rss_kib(child.pid) is None  # gone
 
 
-def test_the_bench_plans_are_answered_as_intended():
+def test_the_bench_plans_are_answered_as_intended(ros):
     """Valid plans admitted one after the other from the same stance, every
     bad kind refused, by the real contact_sequence node (in-process)."""
-    from pipeline_fixtures import domain_id_for, lpg_msgs as msgs
-    import rclpy
+    from pipeline_fixtures import lpg_msgs as msgs
 
     from centroidal_lpg.nodes.contact_sequence_node import ContactSequenceNode
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id_for(76))
-    try:
-        node = ContactSequenceNode(context=context)
-        plan_id, durations = 1, []
-        for kind in bench.VALID_KINDS * 2:
-            sequence = node.submit(bench.valid_plan(msgs, plan_id, kind))
-            assert sequence is not None, (kind, node.rejected[-1:])
-            durations.append(sequence.duration)
-            plan_id += 1
-        reasons = {}
-        for kind in bench.BAD_KINDS:
-            assert node.submit(bench.bad_plan(msgs, plan_id, kind)) is None, kind
-            reasons[kind] = node.rejected[-1].reason
-            plan_id += 1
-        # the last valid plan still admits after the refusals
-        assert node.submit(bench.valid_plan(msgs, plan_id, "in_place")) is not None
-        node.destroy_node()
-    finally:
-        context.try_shutdown()
+    node = ros.add(ContactSequenceNode(context=ros.context))
+    plan_id, durations = 1, []
+    for kind in bench.VALID_KINDS * 2:
+        sequence = node.submit(bench.valid_plan(msgs, plan_id, kind))
+        assert sequence is not None, (kind, node.rejected[-1:])
+        durations.append(sequence.duration)
+        plan_id += 1
+    reasons = {}
+    for kind in bench.BAD_KINDS:
+        assert node.submit(bench.bad_plan(msgs, plan_id, kind)) is None, kind
+        reasons[kind] = node.rejected[-1].reason
+        plan_id += 1
+    # the last valid plan still admits after the refusals
+    assert node.submit(bench.valid_plan(msgs, plan_id, "in_place")) is not None
     assert reasons == {"nan_position": "non_finite", "negative_duration": "bad_duration",
                        "unknown_effector": "unknown_effector", "upside_down": "bad_normal"}
     assert durations == pytest.approx([1.9] * len(durations))  # what --period's help promises
