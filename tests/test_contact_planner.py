@@ -174,8 +174,8 @@ def test_debris_planned_from_the_stones_only(planner, reach, config, set_name, s
     terrain, goal, generated = debris_terrain(set_name, seed)
     plan = planner.plan(terrain, standing_start(), goal)
     _check_plan(plan, terrain, reach, config, goal)
-    assert plan.steps[-1].surface in (len(terrain.surfaces) - 3, len(terrain.surfaces) - 2)  # a last stone
     ground = len(terrain.surfaces) - 1
+    assert all(s.surface != ground for s in plan.steps[-2:])  # at rest on stones
     assert sum(s.surface != ground for s in plan.steps) >= 4
     # the planner did not see the generator's footholds: its own differ
     generated_xyz = np.array([s["xyz"] for s in generated["steps"]])

@@ -100,8 +100,8 @@ class PlannerSettings:
         max_steps: Most steps of a plan.
         max_step_length: Longest step [m]; 0: 0.95 x the robot's
             ``reach.max_step_length`` (room for the rounding of contact_sequence's check).
-        comfortable_step: Step length without extra cost [m]; 0: half the
-            robot's ``reach.max_step_length``.
+        comfortable_step: L1 step length without extra cost [m]; 0: two thirds of
+            the robot's ``reach.max_step_length`` (TALOS: 0.8 m).
         spacing: Grid of the sampled footholds of the search [m].
         goal_tolerance: Largest |x|, |y| offset of the final stance's centre from the goal [m].
         sole_margin: Clearance of the sole's edges inside a polygon [m].
@@ -113,6 +113,8 @@ class PlannerSettings:
         weight_step: Cost of one step [-].
         weight_length: Cost of a step's L1 length (placement) [1/m].
         weight_excess: Cost of a step's length beyond ``comfortable_step`` [1/m].
+        comfortable_rise: Height a step climbs or descends without extra cost [m].
+        weight_rise: Cost of a step's height change beyond ``comfortable_rise`` (search) [1/m].
         weight_com: Cost of a support's CoM L1 distance to its centre (placement) [1/m].
         weight_level: Cost of the final stance's height difference between the feet (search) [1/m].
         weight_clearance: Reward of a sole's clearance inside its polygon beyond the margin (placement) [1/m].
@@ -137,6 +139,8 @@ class PlannerSettings:
     weight_step: float = 0.1
     weight_length: float = 0.1
     weight_excess: float = 1.0
+    comfortable_rise: float = 0.15
+    weight_rise: float = 5.0
     weight_com: float = 1.0
     weight_level: float = 2.0
     weight_clearance: float = 10.0
@@ -331,7 +335,7 @@ class SurfacePlanner:
             if name not in reach.polytopes:
                 raise ValueError(f"no reach polytope for '{name}' (the proxy has {sorted(reach.polytopes)})")
         self.step_length = settings.max_step_length or 0.95 * robot.reach.max_step_length
-        self.comfortable_step = settings.comfortable_step or 0.5 * robot.reach.max_step_length
+        self.comfortable_step = settings.comfortable_step or 2.0 / 3.0 * robot.reach.max_step_length
         self.directions = reach.polytopes[self.gait[0]].normals
         self._vertices = {name: reach.polytopes[name].vertices() for name in self.gait}
         self.com_offset = np.mean([reach.polytopes[name].center for name in self.gait], axis=0)
@@ -490,7 +494,8 @@ class SurfacePlanner:
         def step_cost(holds: _Footholds) -> np.ndarray:
             delta = holds.positions[None, :, :] - holds.positions[:, None, :]
             length = np.abs(delta).sum(axis=2)  # L1, as the placement's cost
-            cost = s.weight_step + s.weight_excess * np.maximum(length - self.comfortable_step, 0.0)
+            cost = s.weight_step + s.weight_excess * np.maximum(length - self.comfortable_step, 0.0) \
+                + s.weight_rise * np.maximum(np.abs(delta[:, :, 2]) - s.comfortable_rise, 0.0)
             allowed = (length > 1e-6) & (delta[:, :, :2] @ way >= -s.back_step)
             for direction in (heading, side, (heading + side) / math.sqrt(2), (heading - side) / math.sqrt(2)):
                 allowed &= np.abs(delta @ direction) <= apothem  # the placement's octagon
