@@ -3,14 +3,11 @@ matches Pinocchio, markers from the sequence and the reference."""
 
 from __future__ import annotations
 
-import os
-import time
-
 import numpy as np
 import pinocchio as pin
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("rclpy")
 pytest.importorskip("tf2_msgs.msg", reason="ros2_ws not built (make setup builds tf2_msgs)")
 pytest.importorskip("lpg_msgs.msg", reason="ros2_ws not built (make setup builds lpg_msgs)")
 
@@ -21,18 +18,10 @@ from viz_fixtures import scenario_motion  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-def _spin_until(executor, condition, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "timed out"
-        executor.spin_once(timeout_sec=0.02)
-
-
-def test_viz_node_publishes_a_consistent_scene():
+def test_viz_node_publishes_a_consistent_scene(ros):
     from geometry_msgs.msg import PoseStamped
     from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
     from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
@@ -44,62 +33,53 @@ def test_viz_node_publishes_a_consistent_scene():
     from centroidal_lpg.nodes.viz_node import VizNode
     from centroidal_lpg.viz.kinematics import actuated_joint_names, joint_positions_from_q
 
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=120 + os.getpid() % 90)
     robot, scenario, times, q, reference = scenario_motion("flat_walk", 0.3)
     sequence = scenario.sequence
     start_s = 5.0
-    try:
-        # marker_period 0: one marker array per joint state.
-        viz = VizNode(context=context, parameter_overrides=[Parameter("marker_period", value=0.0)])
-        probe = rclpy.create_node("probe", context=context)
-        received: dict[str, list] = {}
+    # marker_period 0: one marker array per joint state.
+    viz = ros.add(VizNode(context=ros.context, parameter_overrides=[Parameter("marker_period", value=0.0)]))
+    probe = ros.node("probe")
+    received: dict[str, list] = {}
 
-        def keep(topic):
-            return lambda msg: received.setdefault(topic, []).append(msg)
+    def keep(topic):
+        return lambda msg: received.setdefault(topic, []).append(msg)
 
-        for topic, kind, qos in (("/robot_description", String, QOS_LATCHED), ("/tf_static", TFMessage, QOS_LATCHED),
-                                 ("/tf", TFMessage, QOS_STREAM), ("markers/robot", MarkerArray, QOS_LATCHED),
-                                 ("markers/contacts", MarkerArray, QOS_STREAM),
-                                 ("markers/com", MarkerArray, QOS_STREAM),
-                                 ("markers/forces", MarkerArray, QOS_STREAM)):
-            probe.create_subscription(kind, topic, keep(topic), qos)
-        sequence_pub = probe.create_publisher(ContactSequenceMsg, "contact_sequence", QOS_LATCHED)
-        joint_pub = probe.create_publisher(JointState, "joint_states", QOS_STREAM)
-        base_pub = probe.create_publisher(PoseStamped, "ik/base_pose", QOS_STREAM)
-        reference_pub = probe.create_publisher(CentroidalStateMsg, "centroidal_reference", QOS_STREAM)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(viz)
-        executor.add_node(probe)
-        # Latched content reaches a subscriber that joined after it was sent.
-        _spin_until(executor, lambda: all(t in received for t in ("/robot_description", "/tf_static",
-                                                                  "markers/robot")))
-        sequence_pub.publish(sequence_to_msg(sequence, start_s, "world"))
-        _spin_until(executor, lambda: viz.scene.sequence is not None)
-        names = list(actuated_joint_names(robot.model))
-        for k, t in enumerate(times):
-            stamp = time_to_msg(start_s + t)
-            state = reference.state_at(t)
-            reference_pub.publish(state_to_msg(state, start_s, 0, "world",
-                                               contact_points_world(sequence, robot.config, t)))
-            _spin_until(executor, lambda: viz.references > k)
-            pose = PoseStamped()
-            pose.header.stamp = stamp
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in q[k, :3])
-            o = pose.pose.orientation
-            o.x, o.y, o.z, o.w = (float(v) for v in q[k, 3:7])
-            joints = JointState(name=names, position=joint_positions_from_q(robot.model, q[k]).tolist())
-            joints.header.stamp = stamp
-            # Base pose first for odd k: the node pairs by stamp, whatever the order.
-            for msg, pub in ((pose, base_pub), (joints, joint_pub))[::1 if k % 2 else -1]:
-                pub.publish(msg)
-            _spin_until(executor, lambda: len(received.get("/tf", [])) > k)
-        _spin_until(executor, lambda: all(len(received.get(t, [])) >= len(times) for t in
-                                          ("markers/contacts", "markers/com", "markers/forces")))
-        executor.spin_once(timeout_sec=0.2)
-    finally:
-        context.try_shutdown()
+    for topic, kind, qos in (("/robot_description", String, QOS_LATCHED), ("/tf_static", TFMessage, QOS_LATCHED),
+                             ("/tf", TFMessage, QOS_STREAM), ("markers/robot", MarkerArray, QOS_LATCHED),
+                             ("markers/contacts", MarkerArray, QOS_STREAM),
+                             ("markers/com", MarkerArray, QOS_STREAM),
+                             ("markers/forces", MarkerArray, QOS_STREAM)):
+        probe.create_subscription(kind, topic, keep(topic), qos)
+    sequence_pub = probe.create_publisher(ContactSequenceMsg, "contact_sequence", QOS_LATCHED)
+    joint_pub = probe.create_publisher(JointState, "joint_states", QOS_STREAM)
+    base_pub = probe.create_publisher(PoseStamped, "ik/base_pose", QOS_STREAM)
+    reference_pub = probe.create_publisher(CentroidalStateMsg, "centroidal_reference", QOS_STREAM)
+    # Latched content reaches a subscriber that joined after it was sent.
+    ros.spin_until(lambda: all(t in received for t in ("/robot_description", "/tf_static", "markers/robot")),
+                   "the latched topics", 20.0)
+    sequence_pub.publish(sequence_to_msg(sequence, start_s, "world"))
+    ros.spin_until(lambda: viz.scene.sequence is not None, "the sequence", 20.0)
+    names = list(actuated_joint_names(robot.model))
+    for k, t in enumerate(times):
+        stamp = time_to_msg(start_s + t)
+        state = reference.state_at(t)
+        reference_pub.publish(state_to_msg(state, start_s, 0, "world",
+                                           contact_points_world(sequence, robot.config, t)))
+        ros.spin_until(lambda: viz.references > k, f"reference {k}", 20.0)
+        pose = PoseStamped()
+        pose.header.stamp = stamp
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in q[k, :3])
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in q[k, 3:7])
+        joints = JointState(name=names, position=joint_positions_from_q(robot.model, q[k]).tolist())
+        joints.header.stamp = stamp
+        # Base pose first for odd k: the node pairs by stamp, whatever the order.
+        for msg, pub in ((pose, base_pub), (joints, joint_pub))[::1 if k % 2 else -1]:
+            pub.publish(msg)
+        ros.spin_until(lambda: len(received.get("/tf", [])) > k, f"/tf {k}", 20.0)
+    ros.spin_until(lambda: all(len(received.get(t, [])) >= len(times) for t in
+                               ("markers/contacts", "markers/com", "markers/forces")), "the markers", 20.0)
+    ros.executor.spin_once(timeout_sec=0.2)
 
     assert "<robot" in received["/robot_description"][0].data
     kinematics = LinkKinematics(robot.model)
