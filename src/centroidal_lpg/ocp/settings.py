@@ -131,7 +131,7 @@ class OcpSettings:
     control: str = "wrench"
     weight_com_acceleration: float = 10.0
     weight_angular_momentum_rate: float = 10.0
-    weight_angular_momentum: float = 10.0
+    weight_angular_momentum: float = 1000.0
     weight_proxy: float = 1.0
     weight_force_regularization: float = 1e-2
     weight_control_rate: float = 1e-3
