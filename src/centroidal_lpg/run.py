@@ -42,6 +42,7 @@ import numpy as np
 
 from .bag.analysis import RunSummary, summarize_bag
 from .nodes.common import TOPIC_STATUS, default_ros_environment
+from .scenario import load_scenario
 
 DELIVERY_TIMEOUT_S = 30.0
 """Longest wait for a message to cross DDS before the run is declared stuck [s]."""
@@ -573,7 +574,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     """Options and mode (stepped | realtime | processes) from the command line."""
     parser = argparse.ArgumentParser(prog="python -m centroidal_lpg.run", description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="flat_walk", help="name in config/scenarios or a YAML path")
-    parser.add_argument("--robot", default="talos")
+    parser.add_argument("--robot", help="default: the scenario's robot")
     parser.add_argument("--rate", type=float, default=100.0, help="lpg tick rate [Hz]")
     parser.add_argument("--horizon", type=float, default=2.0, help="receding horizon [s]")
     parser.add_argument("--control", choices=("forces", "wrench"), help="default: config/ocp.yaml's")
@@ -588,7 +589,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[RunOptions, str]:
     mode.add_argument("--realtime", action="store_true", help="wall clock, one process")
     mode.add_argument("--processes", action="store_true", help="one process per node, wall clock")
     args = parser.parse_args(argv)
-    options = RunOptions(args.scenario, args.robot, args.rate, args.horizon, args.control or default_control(),
+    robot = args.robot or load_scenario(args.scenario).sequence.robot
+    options = RunOptions(args.scenario, robot, args.rate, args.horizon, args.control or default_control(),
                          args.bag, args.closed_loop or args.sim, args.sim, args.compiled)
     mode = "processes" if args.processes else "realtime" if args.realtime else "sim" if args.sim else "stepped"
     return options, mode
