@@ -9,7 +9,7 @@ Planning time is the wall time of ``SurfacePlanner.plan`` (terrain already
 validated; its validation is timed apart). Also the planning time of the
 stairs (10, 15 cm) and of a gap.
 
-Run: python tests/benchmarks/bench_planner.py [--count 20] [--no-pipeline]
+Run: python tests/benchmarks/bench_planner.py [--count 20] [--pipeline-count N] [--no-pipeline]
 Writes tests/benchmarks/results/planner.json (records beside it in
 planner_records.jsonl: a run resumes the fields already done with the same config).
 """
@@ -91,8 +91,9 @@ def field_record(planner: SurfacePlanner, worker: DebrisWorker | None, set_name:
     return record
 
 
-def summarize(records: list[dict], pipeline: bool) -> dict:
-    """Per set: the issue's fields for the planned crossings and for the generator's footholds."""
+def summarize(records: list[dict]) -> dict:
+    """Per set: the issue's fields for the planned crossings and for the generator's footholds
+    (the OCP and IK ones over the fields the pipeline ran on, ``n_pipeline``)."""
     summary = {}
     for set_name in SETS:
         rows = [r for r in records if r["set"] == set_name]
@@ -106,14 +107,16 @@ def summarize(records: list[dict], pipeline: bool) -> dict:
                    "plan_failures": sorted(f"{r['seed']}:{r['plan_reason']}" for r in rows if not r["plan_success"])}
         generator = {"n": len(rows), "planning_s_median": None, "planning_s_p99": None, "plan_success": 1.0,
                      "steps_median": 12.0}
-        if pipeline:
+        ran = [r for r in rows if "planned" in r]
+        if ran:
             for target, key in ((planned, "planned"), (generator, "generator")):
-                results = [r[key] for r in rows]
+                results = [r[key] for r in ran]
+                target["n_pipeline"] = len(ran)
                 target["ocp_success"] = float(np.mean([x["ocp_success"] for x in results]))
                 target["pipeline_success"] = float(np.mean([x["ocp_success"] and x["ik_success"] for x in results]))
                 target["pipeline_failures"] = sorted(
                     f"{r['seed']}:{x.get('reason') or ','.join(x.get('ik_reasons', []))}"
-                    for r, x in zip(rows, results) if not (x["ocp_success"] and x["ik_success"]))
+                    for r, x in zip(ran, results) if not (x["ocp_success"] and x["ik_success"]))
         summary[set_name] = {**planned, "generator_footholds": generator}
     return summary
 
@@ -138,9 +141,12 @@ def scenario_times(planner: SurfacePlanner, repeats: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=20, help="fields per set (seeds 0 .. count - 1)")
+    parser.add_argument("--pipeline-count", type=int, help="fields per set the OCP and IK run on (the first "
+                        "ones; default: all)")
     parser.add_argument("--no-pipeline", action="store_true", help="planning only (no OCP, no IK)")
     args = parser.parse_args()
     pipeline = not args.no_pipeline
+    pipeline_count = 0 if not pipeline else args.count if args.pipeline_count is None else args.pipeline_count
     load_start = os.getloadavg()
     planner = SurfacePlanner(load_robot_config("talos"), RobotReach.load("talos"), planner_settings())
     worker = DebrisWorker(DebrisConfig()) if pipeline else None
@@ -151,7 +157,7 @@ def main() -> None:
     if records_path.is_file():
         for line in records_path.read_text().splitlines():
             record = json.loads(line)
-            if record.get("config") == config:
+            if record.get("config") == config and ("planned" in record or record["seed"] >= pipeline_count):
                 done[(record["set"], record["seed"])] = record
     terrain, goal, _ = debris_terrain("simple", 0)
     planner.plan(terrain, standing_start(), goal)  # warm-up: imports and caches out of the timings
@@ -160,16 +166,17 @@ def main() -> None:
         for set_name in SETS:
             record = done.get((set_name, seed))
             if record is None:
-                record = {**field_record(planner, worker, set_name, seed), "config": config}
+                record = {**field_record(planner, worker if seed < pipeline_count else None, set_name, seed),
+                          "config": config}
                 with records_path.open("a") as sink:
                     sink.write(json.dumps(record) + "\n")
                 fields = f"planned {record['plan_success']} in {record['planning_s'] * 1e3:.0f} ms"
-                if pipeline:
+                if "planned" in record:
                     fields += f", pipeline {record['planned']['ocp_success'] and record['planned']['ik_success']}" \
                               f", generator {record['generator']['ocp_success'] and record['generator']['ik_success']}"
                 print(f"{set_name} {seed}: {fields}", flush=True)
             records.append(record)
-    summary = summarize(records, pipeline)
+    summary = summarize(records)
     payload = {"debris": summary, "scenarios": scenario_times(planner, 10), "count_per_set": args.count,
                "config": config, "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
                "load_average_start": load_start, "load_average_end": os.getloadavg(),
@@ -177,16 +184,16 @@ def main() -> None:
                "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                                         cwd=RESULTS).stdout.strip(),
                "command": "python tests/benchmarks/bench_planner.py --count %d%s"
-                          % (args.count, "" if pipeline else " --no-pipeline")}
+                          % (args.count, f" --pipeline-count {pipeline_count}" if pipeline else " --no-pipeline")}
     (RESULTS / "planner.json").write_text(json.dumps(payload, indent=2) + "\n")
-    print(f"\n{'set':10} {'who':10} {'n':>4} {'plan ms med':>11} {'p99':>6} {'plan ok':>8} {'OCP ok':>7} "
-          f"{'OCP+IK ok':>9}")
+    print(f"\n{'set':10} {'who':10} {'n':>4} {'plan ms med':>11} {'p99':>6} {'plan ok':>8} {'n OCP':>6} "
+          f"{'OCP ok':>7} {'OCP+IK ok':>9}")
     for set_name, row in summary.items():
         for who, values in (("planner", row), ("generator", row["generator_footholds"])):
             med = "-" if values["planning_s_median"] is None else f"{values['planning_s_median'] * 1e3:.0f}"
             p99 = "-" if values["planning_s_p99"] is None else f"{values['planning_s_p99'] * 1e3:.0f}"
             print(f"{set_name:10} {who:10} {values['n']:4d} {med:>11} {p99:>6} {values['plan_success']:8.2f} "
-                  f"{values.get('ocp_success', float('nan')):7.2f} {values.get('pipeline_success', float('nan')):9.2f}")
+                  f"{values.get('n_pipeline', 0):6d} {values.get('ocp_success', float('nan')):7.2f} {values.get('pipeline_success', float('nan')):9.2f}")
     for name, row in payload["scenarios"].items():
         print(f"{name}: {row['steps']} steps planned in {row['planning_s_median'] * 1e3:.0f} ms (median of {row['repeats']})")
 
