@@ -217,7 +217,7 @@ def test_summary_of_records_of_another_config_names_what_differs(tmp_path):
     older = dataclasses.replace(DebrisConfig(), weight_proxy=1.0, weight_angular_momentum=0.0)
     records = [{"set": "simple", "seed": 0, "config": older.key, "results": {}}]
     (tmp_path / "debris.json").write_text("{}")
-    args = argparse.Namespace(no_ik=False, quick=False, n=None, workers=2)
+    args = argparse.Namespace(no_ik=False, quick=False, n=None, workers=2, fast=False)
     with pytest.raises(SystemExit, match="differ in weight_angular_momentum, weight_proxy"):
         write_summary(args, tmp_path, 1000, records)
     assert (tmp_path / "debris.json").read_text() == "{}"

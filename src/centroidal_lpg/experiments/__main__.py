@@ -93,9 +93,10 @@ def run_table2(args: argparse.Namespace, out: Path) -> dict:
 
 
 def _debris_config(args: argparse.Namespace):
-    from .debris_run import DebrisConfig
+    from .debris_run import DebrisConfig, fast_config
 
-    return DebrisConfig(with_ik=not args.no_ik)
+    config = DebrisConfig(with_ik=not args.no_ik)
+    return fast_config(config) if args.fast else config
 
 
 def write_summary(args: argparse.Namespace, out: Path, requested: int, records: list[dict],
@@ -132,7 +133,8 @@ def write_summary(args: argparse.Namespace, out: Path, requested: int, records: 
                         "records": str(out / "debris_records.jsonl"),
                         "command": "python -m centroidal_lpg.experiments table2" + (" --quick" if args.quick else "")
                         + (f" --n {requested}" if args.n else "")
-                        + (f" --workers {args.workers}" if args.workers != 2 else ""), **(engine or {})}
+                        + (f" --workers {args.workers}" if args.workers != 2 else "")
+                        + (" --fast" if args.fast else ""), **(engine or {})}
     path = _debris_json(args, out)
     path.write_text(json.dumps(summary, indent=2))
     print(table2_markdown(summary))
@@ -225,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--address", default=None,
                         help="debris: a Dask scheduler, tcp://host:port, instead of a local cluster")
     parser.add_argument("--no-ik", action="store_true", help="debris: centroidal only")
+    parser.add_argument("--fast", action="store_true", help="debris: the fast solver path (fatrop, compiled, "
+                        "ipopt fallback; debris_run.fast_config), records of their own")
     parser.add_argument("--no-resume", action="store_true", help="debris: start the records file afresh")
     parser.add_argument("--skip-debris", action="store_true", help="paper: summarize the debris records so far")
     parser.add_argument("--ik", action="append", help="compare-ik: an IK fingerprint prefix to compare "

@@ -35,6 +35,8 @@ if TYPE_CHECKING:
     from ..ocp import OcpSettings, OcpSolution
 
 FORMULATIONS = ("FWC", "CWC", "LWC")
+DEBRIS_EFFECTORS = ("left_sole", "right_sole")
+"""The effectors a debris crossing puts in contact."""
 LINEAR_CONE_ROWS = 320
 """Facet rows of the LWC OCP; a phase with more facets is counted as the
 failure ``lwc_too_large`` (the paper counts double-description failures too)."""
@@ -80,6 +82,28 @@ class DebrisConfig:
         weight_angular_momentum: ``OcpSettings.weight_angular_momentum``. 10:
             with the proxy at 10, the IK tracked 21 of those 23 plans against
             18 without the term (and 19 at 100).
+        compiled: ``OcpSettings.compiled``: the NLP's functions as C (and,
+            for the CWC, the alpha tuning's membership tests through the
+            compiled dual Newton distribution, ``cwc.tune_alpha``).
+        fallback_solver: Solver of a second, cold solve of the same OCP
+            when ``solver`` fails (``CentroidalOcp.cold_solver``); the record
+            then says ``fallback`` and keeps the first solve's status,
+            iterations and time (``first_*``); its ``solve_s`` is both
+            solves'. None: no second solve.
+        solver_by_formulation: (formulation, solver) pairs overriding
+            ``solver`` for some formulations: the fast path solves the CWC
+            with fatrop and the FWC and LWC with ipopt (on 2 crossings, fatrop
+            hit its 201-iteration cap on both FWC and on the difficult LWC,
+            at ~0.24 s an LWC iteration, docs/experiments.md).
+        fatrop_wrench_barrier_init: ``OcpSettings.barrier_init`` of a wrench
+            formulation solved with fatrop (None: the OCP's default, 1e-3).
+            1e-2: CWC on 8 crossings (difficult/simple 0-3), 7 converged in
+            16-54 iterations, against 4 of 8 (19-137, the others at the
+            201-iteration cap) at 3e-3.
+        plan_effectors_only: Build each OCP for the effectors the crossings
+            use (the feet; ``CentroidalOcp(effectors=...)``) instead of all
+            of the robot's: the FWC has 24 force variables per node instead
+            of 30 (the grippers' were free, regularised to 0 and inactive).
     """
 
     friction: float | None = 0.7
@@ -94,18 +118,34 @@ class DebrisConfig:
     ik: str = field(default_factory=lambda: _ik_settings().fingerprint)
     weight_proxy: float = 10.0
     weight_angular_momentum: float = 10.0
+    compiled: bool = False
+    fallback_solver: str | None = None
+    solver_by_formulation: tuple[tuple[str, str], ...] = ()
+    fatrop_wrench_barrier_init: float | None = None
+    plan_effectors_only: bool = False
 
     @classmethod
     def from_key(cls, key: dict[str, Any]) -> "DebrisConfig":
         """The config of a record's ``key``; records older than the weight
-        fields were solved with the OCP's weights of then (1 and 0)."""
-        values = {"weight_proxy": 1.0, "weight_angular_momentum": 0.0, **key}
+        fields were solved with the OCP's weights of then (1 and 0), older
+        than ``compiled`` (and the fields after it) as the defaults of then."""
+        values = {"weight_proxy": 1.0, "weight_angular_momentum": 0.0, "compiled": False, "fallback_solver": None,
+                  "solver_by_formulation": (), "fatrop_wrench_barrier_init": None, "plan_effectors_only": False,
+                  **key}
+        values["solver_by_formulation"] = tuple(tuple(pair) for pair in values["solver_by_formulation"])
         return cls(**{**values, "timing": DebrisTiming(**values["timing"])})
+
+    def solver_of(self, formulation: str) -> str:
+        """The first solver of ``formulation``'s OCP (``solver_by_formulation``, else ``solver``)."""
+        return dict(self.solver_by_formulation).get(formulation, self.solver)
 
     def ocp_settings(self, formulation: str) -> "OcpSettings":
         """The OcpSettings the runner solves ``formulation`` (FWC, CWC or LWC) with."""
-        return formulation_settings(formulation, self.tolerance, self.solver, self.cwc_alpha,
-                                    weight_proxy=self.weight_proxy, weight_angular_momentum=self.weight_angular_momentum)
+        solver = self.solver_of(formulation)
+        barrier = self.fatrop_wrench_barrier_init if solver == "fatrop" and formulation != "FWC" else None
+        return formulation_settings(formulation, self.tolerance, solver, self.cwc_alpha,
+                                    weight_proxy=self.weight_proxy, weight_angular_momentum=self.weight_angular_momentum,
+                                    compiled=self.compiled, **({"barrier_init": barrier} if barrier is not None else {}))
 
     @property
     def solver_key(self) -> dict[str, Any]:
@@ -126,6 +166,16 @@ class DebrisConfig:
     def key(self) -> dict[str, Any]:
         """JSON form stored in every record: a run resumes only records of the same config."""
         return json.loads(json.dumps(asdict(self)))
+
+
+def fast_config(config: DebrisConfig | None = None) -> DebrisConfig:
+    """``config`` (default ``DebrisConfig()``) on the fast path (``table2 --fast``): compiled functions
+    (the CWC's alpha tuned through the compiled dual Newton), the CWC on
+    fatrop at barrier 1e-2 with ipopt on the same OCP when fatrop fails, the
+    FWC and LWC on ipopt, OCPs of the feet only
+    (tests/benchmarks/bench_debris_fast.py)."""
+    return dataclasses.replace(config or DebrisConfig(), solver="ipopt", solver_by_formulation=(("CWC", "fatrop"),), compiled=True,
+                               fallback_solver="ipopt", fatrop_wrench_barrier_init=1e-2, plan_effectors_only=True)
 
 
 def _ik_settings() -> "IkSettings":
@@ -182,7 +232,11 @@ class DebrisWorker:
 
         key = (formulation, intervals)
         if key not in self._ocps:
-            self._ocps[key] = CentroidalOcp(self.robot, self.config.ocp_settings(formulation), intervals)
+            effectors = DEBRIS_EFFECTORS if self.config.plan_effectors_only else None
+            ocp = CentroidalOcp(self.robot, self.config.ocp_settings(formulation), intervals, effectors)
+            if self.config.fallback_solver not in (None, ocp.settings.solver):
+                ocp.cold_solver(self.config.fallback_solver)  # now: a first fallback would time its compilation
+            self._ocps[key] = ocp
         return self._ocps[key]
 
     def ik(self) -> "WholeBodyIk":
@@ -233,12 +287,21 @@ class DebrisWorker:
         intervals = intervals_for(sequence.duration, len(sequence.phases), self.config.intervals_per_second)
         ocp = self.ocp(formulation, intervals)
         solution = ocp.solve(sequence)
+        setup_s, plugin = solution.timings["parameters_s"], ocp.settings.solver
+        first = None
+        fallback = self.config.fallback_solver
+        if fallback not in (None, plugin) and not ocp.cold_solver(plugin).stats().get("success", False):
+            first, plugin = solution, fallback
+            solution = ocp.solve(sequence, plugin=fallback)
         result: dict[str, Any] = {"ocp_success": False, "converged": solution.converged, "status": solution.status,
-                                  "iterations": solution.iterations, "solve_s": solution.solve_time_s,
-                                  "setup_s": solution.timings["parameters_s"]}
+                                  "iterations": solution.iterations, "setup_s": setup_s,
+                                  "solve_s": solution.solve_time_s + (first.solve_time_s if first else 0.0)}
+        if first is not None:
+            result.update(fallback=True, first_status=first.status, first_iterations=first.iterations,
+                          first_s=first.solve_time_s)
         # ``converged`` also needs finite forces; a solver success whose wrench has no exact
         # force distribution at some node is the check's ``no_force_distribution``, below.
-        if not ocp.solver.stats().get("success", False):
+        if not ocp.cold_solver(plugin).stats().get("success", False):
             result["reason"] = f"ocp_{solution.status}"
             return solution, result
         start = time.perf_counter()

@@ -492,6 +492,7 @@ class CentroidalOcp:
         self.solver = self._nlpsol("centroidal_ocp", s.solver, s.initial_barrier)
         self.terms_function = ca.external("terms", self._nlps[s.solver]) if s.compiled else self._terms
         self._warm_solver: ca.Function | None = None
+        self._cold_solvers: dict[str, ca.Function] = {s.solver: self.solver}
 
     def _nlpsol(self, name: str, plugin: str, barrier_init: float, warm: bool = False) -> ca.Function:
         """An nlpsol of the problem for ``plugin``; compiled, on that plugin's
@@ -519,6 +520,17 @@ class CentroidalOcp:
             self._warm_solver = self._nlpsol("centroidal_ocp_warm", self.settings.warm_solver_name,
                                              self.settings.warm_barrier, warm=True)
         return self._warm_solver
+
+    def cold_solver(self, plugin: str) -> ca.Function:
+        """The solver of cold solves on ``plugin`` (``fatrop`` or ``ipopt``;
+        ``settings.solver``'s is ``solver``), another plugin at its default
+        initial barrier (``initial_barrier`` without ``barrier_init``); built
+        on first use, on the same problem (its cones and compiled functions):
+        a fallback when the configured solver fails."""
+        if plugin not in self._cold_solvers:
+            barrier = replace(self.settings, solver=plugin, barrier_init=None).initial_barrier
+            self._cold_solvers[plugin] = self._nlpsol(f"centroidal_ocp_{plugin}", plugin, barrier)
+        return self._cold_solvers[plugin]
 
     def rest_penalty(self, X: ca.SX, p_node: ca.SX) -> ca.SX:
         """Eq. (20e) at rest from the end of the sequence on: a stiff penalty
@@ -979,7 +991,7 @@ class CentroidalOcp:
 
     def solve(self, sequence: ContactSequence, x0: np.ndarray | None = None, t0: float = 0.0,
               horizon: float | None = None, warm_start: OcpSolution | None = None,
-              grid: ShootingGrid | None = None) -> OcpSolution:
+              grid: ShootingGrid | None = None, plugin: str | None = None) -> OcpSolution:
         """Solve over [t0, t0 + horizon] (default: the whole sequence + 0.2 s at rest).
 
         Args:
@@ -990,6 +1002,8 @@ class CentroidalOcp:
             horizon: Window length [s].
             warm_start: Previous solution, shifted onto the new grid.
             grid: A ready grid (overrides t0 / horizon).
+            plugin: NLP solver of a cold solve (``cold_solver``; default
+                ``settings.solver``).
         """
         timings = {}
         start = time.perf_counter()
@@ -1020,7 +1034,7 @@ class CentroidalOcp:
         args = dict(x0=guess, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if lam is not None:
             args["lam_g0"] = lam
-        solver = self.solver if warm_start is None else self.warm_solver
+        solver = self.warm_solver if warm_start is not None else self.cold_solver(plugin or self.settings.solver)
         solve_start = time.perf_counter()
         result = solver(**args)
         timings["solver_s"] = time.perf_counter() - solve_start
