@@ -92,13 +92,13 @@ class DebrisConfig:
             solves'. None: no second solve.
         solver_by_formulation: (formulation, solver) pairs overriding
             ``solver`` for some formulations: the fast path solves the CWC
-            with fatrop and the FWC and LWC with ipopt (on 2 crossings, fatrop
-            hit its 201-iteration cap on both FWC and on the difficult LWC,
-            at ~0.24 s an LWC iteration, docs/experiments.md).
+            with fatrop and the FWC and LWC with ipopt (fatrop failed 2 of 6
+            FWC crossings at its default barrier, and hit its cap on a
+            difficult LWC at ~0.2 s an iteration, docs/experiments.md).
         fatrop_wrench_barrier_init: ``OcpSettings.barrier_init`` of a wrench
             formulation solved with fatrop (None: the OCP's default, 1e-3).
             1e-2: CWC on 8 crossings (difficult/simple 0-3), 7 converged in
-            16-54 iterations, against 4 of 8 (19-137, the others at the
+            16-54 iterations, against 5 of 8 (19-137, the others at the
             201-iteration cap) at 3e-3.
         plan_effectors_only: Build each OCP for the effectors the crossings
             use (the feet; ``CentroidalOcp(effectors=...)``) instead of all
