@@ -7,7 +7,7 @@
 # kp in [1/s^2], kd in [1/s]. Weights are dimensionless (the task residuals are accelerations).
 qp:
   eps_abs: 1.0e-7            # ProxQP absolute tolerance on the KKT residuals
-  max_iter: 500
+  max_iter: 100              # outer and inner iterations; feasible steps take far fewer (a cap: see docs/ik.md)
   regularization: 1.0e-6     # keeps the Hessian definite when tasks leave directions free
 com:                         # PD on c, dc/dt plus the reference d2c/dt2; soft gains because the
   weight: 10000.0            # feedback is a force the plan does not have (m kp |e|: the base rows'

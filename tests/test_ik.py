@@ -149,7 +149,8 @@ def test_com_moved_between_the_feet_converges_and_the_feet_stay():
     q0 = ik.initial_configuration(sequence)
     ik.reset(q0)
     target = robot.com(q0) + [0.02, 0.06, -0.03]
-    configurations = run(ik, sequence, lambda t: static_state(target, t), 1.5)
+    # 3 s: the CoM feedback is soft (kp 25 /s^2, kd 10 /s, critically damped at 5 rad/s)
+    configurations = run(ik, sequence, lambda t: static_state(target, t), 3.0)
     np.testing.assert_allclose(robot.com(configurations[-1]), target, atol=1e-4)
     # The step asks ~30 m/s^2 of the CoM at first; the feet slip by the integration error only.
     start = effector_placements(robot, q0)
@@ -400,3 +401,42 @@ def test_angular_momentum_tracking_reduces_the_whole_body_momentum_error():
         assert result.report.com_rms_m <= 0.01
     print(f"whole-body L RMS error [kg m^2/s]: {errors}")
     assert errors[0.05] < 0.8 * errors[0.0], errors
+
+
+@pytest.mark.parametrize("fraction", [0.9, 0.35])
+def test_joint_torques_stay_within_the_effort_fraction_with_the_planned_forces(fraction):
+    """The QP's torque rows: with the reference's forces on the held feet, every joint
+    torque of a step (recomputed here by RNEA minus J^T f) is within ``fraction`` of its
+    effort limit, unless the step says no acceleration could keep it there. At 0.35 the
+    legs' rows bind during the single supports (the knees hold ~40 % of 300 N m)."""
+    from wb_ik.swing import ContactInterval
+
+    robot = load_robot("talos")
+    sequence = talos_flat_walk()
+    reference = quasi_static_reference(robot, sequence)
+    shipped = IkSettings.from_yaml()
+    settings = dataclasses.replace(shipped, limits=dataclasses.replace(shipped.limits, effort_fraction=fraction))
+    ik = WholeBodyIk(robot, settings)
+    ik.reset(ik.initial_configuration(sequence, reference.com[0]))
+    limits = ik.limits
+    data = robot.model.createData()
+    checked, binding = 0, 0
+    for k in range(int(2.6 / 0.01)):
+        t = k * 0.01
+        state = reference.state_at(t)
+        q, v = ik.q.copy(), ik.v.copy()
+        step = ik.step(t, state, sequence, 0.01)
+        assert step.ok, step.status
+        if step.torque_relaxed:
+            continue
+        schedule = ik.schedule(sequence)
+        forces = {name: np.asarray(f).reshape(-1, 3) for name, f in state.contact_forces.items()
+                  if isinstance(schedule.active(name, t), ContactInterval)}
+        tau = generalized_forces(robot, data, q, v, step.a, forces)[limits.v_index]
+        ratio = np.abs(tau) / limits.effort
+        assert ratio.max() <= fraction + 1e-6, (t, limits.names[int(np.argmax(ratio))], ratio.max())
+        checked += 1
+        binding += int(ratio.max() > fraction - 1e-4)
+    assert checked > 200
+    if fraction < 0.5:
+        assert binding > 10  # the rows did bind: the bound above was a real constraint

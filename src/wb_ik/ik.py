@@ -433,6 +433,9 @@ class WholeBodyIk:
             qp.settings.eps_abs = self.settings.qp.eps_abs
             qp.settings.eps_rel = 0.0
             qp.settings.max_iter = self.settings.qp.max_iter
+            # the inner iterations too: ProxQP's default allows 1500 per outer one, so a step the
+            # torque rows make infeasible took 0.5 s to be found so
+            qp.settings.max_iter_in = self.settings.qp.max_iter
             qp.settings.verbose = False
             qp.init(hessian, gradient, eq_rows, eq_targets, self._limit_rows, lower, upper)
             qp.solve()
@@ -444,8 +447,9 @@ class WholeBodyIk:
             qp.update(H=hessian, g=gradient, A=eq_rows, b=eq_targets,
                       C=self._limit_rows if len(self._torque_limited) else None, l=lower, u=upper)
             qp.solve()
-            if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED:
-                # after a jump of the reference (a restarted lpg) the previous solution is a poor start
+            if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+                # after a jump of the reference (a restarted lpg) or a solve the torque rows made
+                # infeasible, the previous solution is a poor start
                 qp.settings.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
                 qp.solve()
                 qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT

@@ -15,12 +15,13 @@ from centroidal_lpg.robot import CONFIG_DIR
 
 DEFAULT_PATH = CONFIG_DIR / "ik.yaml"
 """The repository's ``config/ik.yaml``."""
-IK_REVISION = 4
+IK_REVISION = 5
 """Bumped by any change of the IK's code that changes its motions (a change
 of its settings shows in ``IkSettings.fingerprint`` by itself): benchmark
 records made with another revision are not reused. 2: contacts projected
 back onto their anchors after each step; 3: the base takes its share of
-that projection; 4: the swing task yields to a lagging CoM (``SwingYield``)."""
+that projection; 4: the swing task yields to a lagging CoM (``SwingYield``); 5: joint torques
+within their effort limits in the QP (``LimitSettings.effort_fraction``)."""
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class QpSettings:
     """
 
     eps_abs: float = 1e-7
-    max_iter: int = 500
+    max_iter: int = 100
     regularization: float = 1e-6
 
 
@@ -216,8 +217,8 @@ class IkSettings:
     """Everything the whole-body IK reads from ``config/ik.yaml``."""
 
     qp: QpSettings = field(default_factory=QpSettings)
-    com: TaskGains = field(default_factory=lambda: TaskGains(1000.0, 400.0, 40.0))
-    angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(0.0, 0.0, 10.0))
+    com: TaskGains = field(default_factory=lambda: TaskGains(10000.0, 25.0, 10.0))
+    angular_momentum: TaskGains = field(default_factory=lambda: TaskGains(10.0, 0.0, 10.0))
     trunk: TaskGains = field(default_factory=lambda: TaskGains(10.0, 100.0, 20.0))
     posture: TaskGains = field(default_factory=lambda: TaskGains(0.1, 25.0, 10.0))
     swing: TaskGains = field(default_factory=lambda: TaskGains(10000.0, 900.0, 60.0))
