@@ -145,7 +145,7 @@ class PlannerSettings:
     weight_level: float = 2.0
     weight_clearance: float = 10.0
     max_clearance: float = 0.05
-    tighten: float = 0.03
+    tighten: float = 0.05
     max_attempts: int = 3
     time_limit: float = 5.0
     timing: Timing = field(default_factory=Timing)
