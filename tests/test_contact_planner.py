@@ -237,3 +237,21 @@ def test_plan_round_trips_through_the_scenario_form(planner):
             assert np.allclose(pa.position_world, pb.position_world, atol=1e-6)
             assert np.allclose(pa.rotation_world, pb.rotation_world, atol=1e-5)
             assert pa.friction_coefficient == pytest.approx(pb.friction_coefficient)
+
+
+def test_the_cli_plans_exp2s_stairs_into_exp2s_footholds(tmp_path):
+    from centroidal_lpg.scenario import load_scenario
+    from contact_planner.__main__ import main
+
+    out = tmp_path / "planned.yaml"
+    assert main(["config/terrains/exp2_stairs.yaml", "-o", str(out)]) == 0
+    planned, written = load_scenario(str(out)).sequence, load_scenario("exp2_stairs").sequence
+    assert planned.duration == pytest.approx(written.duration)  # Exp. 2's timing, 12 steps
+    for a, b in zip(planned.phases, written.phases):
+        assert {p.effector for p in a.contacts} == {p.effector for p in b.contacts}
+        for patch in a.contacts:
+            # Exp. 2's tread centres; on the top landing 1 cm further in (where the clearance reward saturates)
+            assert np.allclose(patch.position_world, b.contact(patch.effector).position_world, atol=0.0105)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("goal: {xy: [1.0, 0.0]}\nsurfaces: [{vertices: [[0, 0, 0], [1, 0, 0]]}]\n")
+    assert main([str(bad)]) == 1

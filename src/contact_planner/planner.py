@@ -210,8 +210,8 @@ class ContactPlanResult:
     def to_scenario_dict(self, name: str = "planned") -> dict[str, Any]:
         """The plan in the scenario YAML's compact form (``centroidal_lpg.scenario``)."""
         def placement(patch: ContactPatch) -> dict[str, Any]:
-            out: dict[str, Any] = {"xyz": np.round(patch.position_world, 6).tolist(),
-                                   "rpy": np.round(rpy_of(patch.rotation_world), 6).tolist()}
+            out: dict[str, Any] = {"xyz": (np.round(patch.position_world, 6) + 0.0).tolist(),  # + 0.0: no -0.0
+                                   "rpy": (np.round(rpy_of(patch.rotation_world), 6) + 0.0).tolist()}
             if patch.friction_coefficient > 0:
                 out["mu"] = float(patch.friction_coefficient)
             return out
