@@ -76,28 +76,21 @@ def test_every_public_topic_has_its_expected_count(recorded):
         assert by_topic.get(topic, 0) == ik_steps, topic
 
 
-def test_a_run_at_the_demo_rate_passes_every_check_of_the_verifier(tmp_path, capsys):
-    """bag check, every bound of config/check.yaml, on a run at make demo's 100 Hz: the
+def test_the_bag_passes_every_check_of_the_verifier(recorded, capsys):
+    """bag check, every bound of config/check.yaml, on the recorded run at 10 Hz: the
     whole body moved by the planned forces (base rows), its CoM and L on the plan's,
-    torques in limits. (At 10 Hz it does not: between references the IK extrapolates the
-    reference at constant rates, 100 ms of it misses the plan by 20 N on the base rows.)"""
+    torques in limits. Between references the IK sub-steps on the tick's horizon (with a
+    constant-rate extrapolation instead, 100 ms of it missed the base rows by 20 N)."""
     from centroidal_lpg.bag.__main__ import main as bag_main
     from centroidal_lpg.bag.check import BagData, Bounds, run_checks
 
-    plan = tmp_path / "two_steps.yaml"
-    plan.write_text(SHORT_PLAN)
-    options = RunOptions(scenario=str(plan), rate=100.0, horizon=1.5, bag=str(tmp_path / "bag"),
-                         domain_id=domain_id_for(11))
-    with SteppedPipeline(options) as pipeline:
-        assert pipeline.submit_scenario(str(plan)) is not None
-        pipeline.run_plan(progress=False)
-        bag = pipeline.close()
+    bag, _, _ = recorded
     code = bag_main(["check", str(bag)])
     out = capsys.readouterr().out
     assert code == 0, out
     by_name = {r.name: r for r in run_checks(BagData.read(bag), Bounds.from_yaml())}
     for name in ("ik_com", "ik_angular_momentum", "whole_body_force", "whole_body_torque", "joint_effort"):
-        assert by_name[name].status == "pass" and by_name[name].samples > 100, by_name[name]
+        assert by_name[name].status == "pass" and by_name[name].samples > 10, by_name[name]
 
 
 def test_time_is_injected_receive_times_are_the_tick_times(recorded):

@@ -39,11 +39,13 @@ from __future__ import annotations
 import collections
 import sys
 import traceback
+from typing import Callable
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from lpg_msgs.msg import CentroidalState as CentroidalStateMsg
 from lpg_msgs.msg import ContactSequence as ContactSequenceMsg
+from lpg_msgs.msg import CentroidalTrajectory as CentroidalTrajectoryMsg
 from lpg_msgs.msg import SolverStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
@@ -59,9 +61,11 @@ from ..robot import load_robot
 from ..trajectory import CentroidalState
 from .common import (CountingNode, QOS_LATCHED, QOS_STREAM, TOPIC_BASE_ACCEL, TOPIC_BASE_POSE, TOPIC_BASE_TWIST,
                      TOPIC_IK_LATEST, TOPIC_IK_STATE,
-                     TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE, TOPIC_SEQUENCE, TOPIC_STATUS, now_s,
+                     TOPIC_JOINT_STATES, TOPIC_JOINT_TRAJECTORY, TOPIC_REFERENCE, TOPIC_SEQUENCE, TOPIC_STATUS,
+                     TOPIC_TRAJECTORY, now_s,
                      status_msg)
-from .conversions import point_msg, sequence_from_msg, state_from_msg, state_to_msg, time_from_msg, vector_msg
+from .conversions import (point_msg, sequence_from_msg, stamp_ns, state_from_msg, state_to_msg, time_from_msg,
+                          trajectory_from_msg, vector_msg)
 from .parameters import IK_PREFIX, declare, ik_gain_specs, ik_node_specs, ik_settings_with, refusal
 
 SOURCE = "ik"
@@ -136,6 +140,9 @@ class IkNode(CountingNode):
         self.base_accel_publisher = self.create_publisher(AccelStamped, TOPIC_BASE_ACCEL, QOS_STREAM)
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
+        # the horizon's subscription first: an executor with both ready takes it first
+        self._horizon: CentroidalTrajectoryMsg | None = None
+        self.create_subscription(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, self._on_horizon, QOS_STREAM)
         self.create_subscription(CentroidalStateMsg, TOPIC_REFERENCE, self.on_reference, QOS_STREAM)
         self.sequence: ContactSequence | None = None
         self.start_s = 0.0
@@ -186,6 +193,21 @@ class IkNode(CountingNode):
         self._sequences[sequence.plan_id] = (sequence, start_s)
         while len(self._sequences) > KEPT_SEQUENCES:
             self._sequences.popitem(last=False)
+
+    def _on_horizon(self, msg: CentroidalTrajectoryMsg) -> None:
+        self._horizon = msg
+
+    def _substep_reference(self, msg: CentroidalStateMsg, reference: CentroidalState
+                           ) -> Callable[[float], CentroidalState]:
+        """The reference ``tau`` [s] after this one: on the horizon of the same tick (same plan,
+        first knot at the reference's stamp) when it has arrived, else extrapolated at
+        constant rates (at 10 Hz that missed the plan by 20 N on the base rows)."""
+        horizon = self._horizon
+        if horizon is None or horizon.plan_id != msg.plan_id or not horizon.knots \
+                or stamp_ns(horizon.header.stamp) != stamp_ns(msg.header.stamp):
+            return lambda tau: propagated(reference, tau)
+        trajectory = trajectory_from_msg(horizon, self.start_s, self.robot.mass)
+        return lambda tau: reference if tau == 0.0 else trajectory.state_at(reference.time + tau)
 
     def _watch(self) -> None:
         """Report references that stopped while a plan runs (once per outage, at most once a second)."""
@@ -254,9 +276,10 @@ class IkNode(CountingNode):
         substeps = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
         h = dt / substeps
         a, ok, why = np.zeros(len(v)), True, ""
+        ahead = self._substep_reference(msg, reference)
         try:
             for k in range(substeps):
-                step = self.ik.step(reference.time + k * h, propagated(reference, k * h), self.sequence, h)
+                step = self.ik.step(reference.time + k * h, ahead(k * h), self.sequence, h)
                 ok = bool(step.ok) and bool(np.all(np.isfinite(step.a)))
                 if k == 0:
                     a = np.asarray(step.a)

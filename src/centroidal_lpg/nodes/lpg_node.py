@@ -499,10 +499,11 @@ class LpgNode(CountingNode):
             config = self.robot.config
             reference = horizon.state_at(plan_time)
             points = knot_contact_points(horizon, sequence, config, plan_time)  # the OCP's phase of knot 0
-            self.reference_publisher.publish(
-                state_to_msg(reference, active.start_s, sequence.plan_id, self.world_frame, points))
+            # the horizon first: the ik steps on the reference and takes its sub-steps on this horizon
             self.trajectory_publisher.publish(
                 trajectory_to_msg(horizon, sequence, config, active.start_s, self.world_frame))
+            self.reference_publisher.publish(
+                state_to_msg(reference, active.start_s, sequence.plan_id, self.world_frame, points))
         else:
             status.message = "solve failed and no previous solution to fall back on: " + status.message
         self.status_publisher.publish(status)
