@@ -128,3 +128,29 @@ def test_serve_runs_the_planner_only_when_asked(tmp_path):
     planner = processes[-1]
     assert planner.ready_topic == "/contact_plan"
     assert planner.command[2:5] == ["centroidal_lpg.nodes.contact_planner_node", "--robot", "talos"]
+
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "contact_planning.md"
+
+
+def test_the_docs_ros2_topic_pub_lines_plan_up_the_stairs():
+    import re
+
+    import yaml
+
+    from centroidal_lpg.nodes.conversions import message_from_dict, xyz_of
+    from contact_planner import RobotReach, SurfacePlanner
+    from contact_planner.scenarios import standing_start
+
+    text = DOC.read_text()
+    terrain_line = re.search(r'^ros2 topic pub --once --qos-reliability reliable --qos-durability transient_local '
+                             r'terrain lpg_msgs/msg/Terrain "(.*)"$', text, re.M)
+    goal_line = re.search(r'^ros2 topic pub --once goal geometry_msgs/msg/PoseStamped "(.*)"$', text, re.M)
+    terrain = terrain_from_msg(message_from_dict(lpg_msgs.Terrain, yaml.safe_load(terrain_line.group(1))),
+                               tuple(load_robot_config("talos").effectors))
+    goal = message_from_dict(PoseStamped, yaml.safe_load(goal_line.group(1)))
+    assert goal.header.frame_id == "world" and len(terrain.surfaces) == 4
+    plan = SurfacePlanner(load_robot_config("talos"), RobotReach.load("talos")).plan(
+        terrain, standing_start(), xyz_of(goal.pose.position)[:2])
+    final = plan.to_sequence().phases[-1].contacts
+    assert all(abs(p.position_world[2] - 0.3) < 1e-6 for p in final)  # both feet on the third stair

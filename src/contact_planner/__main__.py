@@ -4,7 +4,7 @@
 
 The terrain file holds ``surfaces`` (``[{vertices: [[x, y, z], ...], friction,
 effectors, name}]``, world frame [m]), ``goal: {xy: [x, y], yaw}`` [m, rad],
-optionally ``robot``, ``start`` (the scenario form ``{effector: {xyz, rpy}}``;
+optionally ``robot``, ``start`` (``{effector: {xyz, rpy}}`` [m, rad], as in scenarios;
 default: the standing start) and the four ``*_duration`` [s]. The output is a
 scenario in the compact form (``config/scenarios/*.yaml``), which
 ``python -m centroidal_lpg.run --scenario planned.yaml`` runs. Exit 1 with the
@@ -17,10 +17,11 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 
+from centroidal_lpg.contacts import ContactPatch, rotation_from_rpy
 from centroidal_lpg.robot import load_robot_config
-from centroidal_lpg.scenario import patch_from_dict
 
 from . import PlannerSettings, PlanningError, RobotReach, SurfacePlanner, TerrainError, Timing, make_terrain
 from .scenarios import standing_start
@@ -38,11 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     defaults = Timing()
     timing = Timing(*(float(data.get(f"{name}_duration", getattr(defaults, name)))
                       for name in ("initial", "swing", "support", "final")))
-    start = [patch_from_dict(name, placement, f"start.{name}") for name, placement in data["start"].items()] \
-        if "start" in data else standing_start(robot.name)
+    start = [ContactPatch(name, np.asarray(place["xyz"], float), rotation_from_rpy(*place.get("rpy", (0, 0, 0))))
+             for name, place in data["start"].items()] if "start" in data else standing_start(robot.name)
     try:
         terrain = make_terrain(data.get("surfaces") or [], tuple(robot.effectors))
-        planner = SurfacePlanner(robot, RobotReach.load(robot.name, mass=args.reach_mass), PlannerSettings(timing=timing))
+        reach = RobotReach.load(robot.name, mass=args.reach_mass)
+        planner = SurfacePlanner(robot, reach, PlannerSettings(timing=timing))
         plan = planner.plan(terrain, start, data["goal"]["xy"], data["goal"].get("yaw"))
     except (TerrainError, PlanningError) as error:
         print(f"{args.terrain}: {error}", file=sys.stderr)
