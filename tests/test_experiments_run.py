@@ -12,9 +12,9 @@ from centroidal_lpg.cwc import ExactCwc
 from centroidal_lpg.experiments.consistency import check_consistency
 from centroidal_lpg.experiments.debris import DebrisTiming, debris_scenario
 from centroidal_lpg.experiments.debris_run import (FORMULATIONS, DebrisConfig, formulation_settings, intervals_for,
+                                                   table2_ik_settings,
                                                    load_trajectory, matching, read_records, run_debris, solution_name,
                                                    summarize)
-from wb_ik import IkSettings
 from wb_ik.settings import TaskGains
 
 SHORT = DebrisConfig(stones=2, intervals_per_second=5.0, ik_dt=0.01, timing=DebrisTiming(swing=0.8, support=0.4, initial=0.4,
@@ -70,7 +70,7 @@ def test_two_scenario_debris_run_produces_the_schema(tmp_path):
 
 @pytest.mark.slow
 def test_records_of_another_ik_are_neither_resumed_nor_run(tmp_path):
-    settings = IkSettings.from_yaml()
+    settings = table2_ik_settings()
     assert SHORT.ik == settings.fingerprint
     stiffer = dataclasses.replace(settings, com=TaskGains(2 * settings.com.weight, settings.com.kp, settings.com.kd))
     assert stiffer.fingerprint != settings.fingerprint
@@ -147,7 +147,7 @@ def test_tuned_alpha_gives_a_difficult_crossing_the_ik_can_track():
     motion pushed around by cones that left no standing wrench on tilted single supports. Tuned per phase,
     every alpha is between the certified one and 1/sqrt(5), its sampled boundary is in the exact CWC, the
     solution is dynamically consistent and the IK tracks it."""
-    from wb_ik import IkSettings, WholeBodyIk
+    from wb_ik import WholeBodyIk
 
     from centroidal_lpg.cwc import sphere_directions
     from centroidal_lpg.ocp import CentroidalOcp
@@ -177,7 +177,7 @@ def test_tuned_alpha_gives_a_difficult_crossing_the_ik_can_track():
     check = check_consistency(ocp, sequence, solution.grid, solution.trajectory)
     assert check.consistent
     forces = {name: np.nan_to_num(f, nan=0.0) for name, f in solution.trajectory.contact_forces.items()}
-    report = WholeBodyIk(robot, IkSettings.from_yaml()).track(
+    report = WholeBodyIk(robot, table2_ik_settings()).track(
         sequence, dataclasses.replace(solution.trajectory, contact_forces=forces), dt=config.ik_dt).report
     assert report.com_rms_m < 0.01 and report.limit_violations == 0, report.message
 

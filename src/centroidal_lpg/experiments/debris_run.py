@@ -115,7 +115,7 @@ class DebrisConfig:
     ik_dt: float = 0.01
     with_ik: bool = True
     stones: int = 12
-    ik: str = field(default_factory=lambda: _ik_settings().fingerprint)
+    ik: str = field(default_factory=lambda: table2_ik_settings().fingerprint)
     weight_proxy: float = 10.0
     weight_angular_momentum: float = 10.0
     compiled: bool = False
@@ -178,10 +178,19 @@ def fast_config(config: DebrisConfig | None = None) -> DebrisConfig:
                                fallback_solver="ipopt", fatrop_wrench_barrier_init=1e-2, plan_effectors_only=True)
 
 
-def _ik_settings() -> "IkSettings":
+def table2_ik_settings() -> "IkSettings":
+    """``config/ik.yaml`` as Table II's kinematic IK column measures it: CoM and effectors
+    tracked as recorded (CoM weight 1000, kp 400, kd 40), no angular-momentum task and no
+    torque rows. The debris plans keep the paper's L weight (10) and carry 40-110 kg m^2/s
+    that no motion of TALOS produces: tracking L there cost the CoM (difficult seed 2:
+    15 -> 40 mm RMS)."""
     from wb_ik import IkSettings
 
-    return IkSettings.from_yaml()
+    shipped = IkSettings.from_yaml()
+    return dataclasses.replace(
+        shipped, com=dataclasses.replace(shipped.com, weight=1000.0, kp=400.0, kd=40.0),
+        angular_momentum=dataclasses.replace(shipped.angular_momentum, weight=0.0),
+        limits=dataclasses.replace(shipped.limits, effort_fraction=0.0))
 
 
 def formulation_settings(name: str, tolerance: float = 1e-4, solver: str = "ipopt", cwc_alpha: float | str = "tuned",
@@ -248,7 +257,7 @@ class DebrisWorker:
         from wb_ik import WholeBodyIk
 
         if self._ik_settings is None:
-            self._ik_settings = _ik_settings()
+            self._ik_settings = table2_ik_settings()
         return WholeBodyIk(self.robot, self._ik_settings)
 
     def sequence(self, set_name: str, seed: int) -> "ContactSequence":
@@ -470,7 +479,7 @@ def run_debris(count: int, records_path: Path, config: DebrisConfig = DebrisConf
     Returns:
         Every record of the requested items (old and new).
     """
-    current = _ik_settings().fingerprint
+    current = table2_ik_settings().fingerprint
     if config.with_ik and config.ik != current:
         raise ValueError(f"the run asks for the IK {config.ik}, but config/ik.yaml and this code are {current}")
     records_path = Path(records_path)
