@@ -3,10 +3,7 @@ contact_sequence accepts out; bad terrain and a goal in another frame get one ER
 
 from __future__ import annotations
 
-import fcntl
-import tempfile
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 from geometry_msgs.msg import PoseStamped
@@ -22,29 +19,10 @@ from centroidal_lpg.nodes.terrain_conversions import terrain_from_msg, terrain_t
 from centroidal_lpg.robot import load_robot_config
 from contact_planner.scenarios import stairs_goal, stairs_terrain
 
-DOMAINS = range(215, 221)
-"""This issue's DDS domains; locked like conftest.py's, so that no two test processes share one."""
-
-
 @pytest.fixture
-def graph() -> Iterator[RosGraph]:
-    folder = Path(tempfile.gettempdir()) / "multicontact_lpg_dds_domains"
-    folder.mkdir(exist_ok=True)
-    for domain in DOMAINS:
-        handle = open(folder / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        ros = RosGraph(domain)
-        try:
-            yield ros
-        finally:
-            ros.close()
-            handle.close()
-        return
-    pytest.skip("every domain of 215-220 is held by another test process")
+def graph(ros: RosGraph) -> RosGraph:
+    """conftest's graph, on a DDS domain no other test process holds."""
+    return ros
 
 
 def _wire(graph: RosGraph, with_sequence: bool = False):
