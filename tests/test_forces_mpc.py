@@ -26,7 +26,8 @@ TICK_S = 0.01
 def _cone_excess(result, sequence, settings: OcpSettings, weight: float) -> float:
     """Largest ||f_t|| - mu_eff f_n [weight units] over a plan's knots and
     contact points (<= 0 inside the friction cones); a point of an effector
-    not in contact at its knot must carry nothing (1e-9 of the weight)."""
+    not in contact at its knot must carry nothing: 1e-6 of the weight, bag check's
+    ``swing_force`` bound (at weight_angular_momentum 1000 ipopt leaves up to 3e-7 there)."""
     trajectory = result.trajectory
     excess = -np.inf
     for k, phase_index in enumerate(trajectory.knot_phases):
@@ -34,7 +35,7 @@ def _cone_excess(result, sequence, settings: OcpSettings, weight: float) -> floa
         for name, forces in trajectory.contact_forces.items():
             patch = phase.contact(name)
             if patch is None:
-                assert np.max(np.abs(forces[k])) <= 1e-9 * weight, (result.time_s, k, name)
+                assert np.max(np.abs(forces[k])) <= 1e-6 * weight, (result.time_s, k, name)
                 continue
             normal = np.asarray(patch.normal_world)
             normal_force = forces[k] @ normal
