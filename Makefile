@@ -60,7 +60,7 @@ demo-processes: setup
 
 # The suite as a service: `make serve [ROBOT=talos] [RATE=100] [HORIZON=2.0] [CONTROL=wrench]
 # [PARAMS=config/params/example.yaml] [BAG=bags/x] [PROCESSES=0] [SCENARIO=name] [SIM=1]
-# [LIVE_PORT=8765|0]`; prints "serve: ready for plans" and waits; Ctrl-C stops every node and
+# [PLANNER=1] [LIVE_PORT=8765|0]`; PLANNER=1 adds the contact planner (terrain + goal in); prints "serve: ready for plans" and waits; Ctrl-C stops every node and
 # closes the bag. RATE and HORIZON, when given, override a PARAMS file's values.
 ROBOT ?= talos
 CONTROL ?=
@@ -72,7 +72,7 @@ serve: setup
 	  $(if $(HORIZON),--horizon $(HORIZON),) $(if $(PARAMS),--params-file $(PARAMS),) \
 	  $(if $(CONTROL),--control $(CONTROL),) $(if $(filter command line,$(origin BAG)),--bag $(BAG),) \
 	  $(if $(filter 0,$(PROCESSES)),--single-process,) $(if $(SERVE_SCENARIO),--scenario $(SERVE_SCENARIO),) \
-	  $(if $(SIM),--sim,) --live-port $(LIVE_PORT) --compiled
+	  $(if $(SIM),--sim,) $(if $(PLANNER),--planner,) --live-port $(LIVE_PORT) --compiled
 
 # Inspect a bag (default: the newest under bags/): `make bag-info BAG=bags/<run>`.
 BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)
