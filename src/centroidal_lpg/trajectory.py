@@ -119,12 +119,12 @@ class CentroidalTrajectory:
 
         forces = {name: lerp(f) for name, f in self.contact_forces.items()}
         if h > 0:
-            exact = interval_state(self, k, t - self.times[k])
             end = interval_state(self, k, h)
             scale = 1.0 + np.abs(np.concatenate([self.com_velocity[k + 1], self.angular_momentum[k + 1] / self.mass]))
             error = np.abs(np.concatenate([end[1] - self.com_velocity[k + 1],
                                            (end[3] - self.angular_momentum[k + 1]) / self.mass])) / scale
             if error.max() <= INTEGRATION_TOLERANCE:
+                exact = interval_state(self, k, t - self.times[k])
                 return CentroidalState(t, exact[0], exact[1], exact[2], exact[3], exact[4], forces)
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
         com = h00 * self.com[k] + h10 * h * self.com_velocity[k] + h01 * self.com[k + 1] \

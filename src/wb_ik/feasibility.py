@@ -12,7 +12,7 @@ import pinocchio as pin
 from centroidal_lpg.robot import RobotModel
 from centroidal_lpg.trajectory import CentroidalTrajectory
 
-from .kinematics import LOCAL_WORLD_ALIGNED
+from .kinematics import LOCAL_WORLD_ALIGNED, frame_wrench
 from .settings import FeasibilityThresholds, LimitSettings, RobotLimitOverride
 from .swing import ContactInterval, ContactSchedule
 
@@ -190,9 +190,7 @@ def generalized_forces(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
     for name, forces in contact_forces.items():
         frame = robot.frame_ids[name]
         placement = data.oMf[frame]
-        offsets = robot.config.effectors[name].points_in_contact_frame @ placement.rotation.T
-        # The point forces as one wrench at the frame origin, in the world axes.
-        wrench = np.concatenate([forces.sum(axis=0), np.cross(offsets, forces).sum(axis=0)])
+        wrench = frame_wrench(robot.config.effectors[name].points_in_contact_frame, placement.rotation, forces)
         external += pin.getFrameJacobian(model, data, frame, LOCAL_WORLD_ALIGNED).T @ wrench
     return pin.rnea(model, data, q, v, a) - external
 

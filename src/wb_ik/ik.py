@@ -28,8 +28,8 @@ from centroidal_lpg.trajectory import CentroidalState, CentroidalTrajectory
 
 from .exceptions import IkError
 from .feasibility import UNBOUNDED, FeasibilityReport, JointLimits, feasibility_report
-from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, placement_error,
-                         heading_yaw, level_error, update_kinematics)
+from .kinematics import (LOCAL_WORLD_ALIGNED, angular_momentum_task, com_task, frame_task, frame_wrench,
+                         heading_yaw, level_error, placement_error, update_kinematics)
 from .settings import IkSettings, SwingYield
 from .swing import ContactInterval, ContactSchedule, SwingInterval, SwingTrajectory, swing_trajectory
 
@@ -272,10 +272,8 @@ class WholeBodyIk:
                 held.append((effector, anchor))
                 planned = reference.contact_forces.get(effector.name)
                 if planned is not None and len(self._torque_limited):
-                    # The reference's point forces as one wrench at the frame origin, world axes.
-                    forces = np.asarray(planned, dtype=float).reshape(-1, 3)
-                    offsets = effector.footprint @ placement.rotation.T
-                    wrench = np.concatenate([forces.sum(axis=0), np.cross(offsets, forces).sum(axis=0)])
+                    wrench = frame_wrench(effector.footprint, placement.rotation,
+                                          np.asarray(planned, dtype=float).reshape(-1, 3))
                     external += terms.jacobian[:dim].T @ wrench[:dim]
                 contact = settings.contact
                 self._eq_rows[n_eq:n_eq + dim] = terms.jacobian[:dim]

@@ -80,6 +80,19 @@ def placement_error(position_target: np.ndarray, rotation_target: np.ndarray,
     return error
 
 
+def frame_wrench(points_in_frame: np.ndarray, rotation: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """Point forces at a frame's contact points as one wrench at the frame's origin,
+    world axes: ``[sum f; sum (R p) x f]`` [N, N m], shape (6,).
+
+    Args:
+        points_in_frame: Contact points in the frame [m], shape (P, 3).
+        rotation: The frame's orientation in the world, shape (3, 3).
+        forces: World forces at those points [N], shape (P, 3).
+    """
+    offsets = points_in_frame @ rotation.T
+    return np.concatenate([forces.sum(axis=0), np.cross(offsets, forces).sum(axis=0)])
+
+
 def heading_yaw(rotations: list[np.ndarray]) -> float:
     """Circular mean of the yaws of rotations (their x axis in the ground
     plane) [rad]; 0 for an empty list."""
