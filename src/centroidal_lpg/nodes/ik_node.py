@@ -73,6 +73,8 @@ OUTAGE_PERIODS = 3.0
 """A gap between references longer than this many periods is an outage [-]."""
 KEPT_SEQUENCES = 16
 """Sequences kept by plan id (references of a plan being replaced still arrive)."""
+KEPT_HORIZONS = 16
+"""Horizons kept by plan id and stamp, for sub-steps on the horizon of a reference's own tick."""
 
 
 def propagated(reference: CentroidalState, tau: float) -> CentroidalState:
@@ -141,7 +143,7 @@ class IkNode(CountingNode):
         self.status_publisher = self.create_publisher(SolverStatus, TOPIC_STATUS, QOS_STREAM)
         self.create_subscription(ContactSequenceMsg, TOPIC_SEQUENCE, self._on_sequence, QOS_LATCHED)
         # the horizon's subscription first: an executor with both ready takes it first
-        self._horizon: CentroidalTrajectoryMsg | None = None
+        self._horizons: collections.OrderedDict[tuple[int, int], CentroidalTrajectoryMsg] = collections.OrderedDict()
         self.create_subscription(CentroidalTrajectoryMsg, TOPIC_TRAJECTORY, self._on_horizon, QOS_STREAM)
         self.create_subscription(CentroidalStateMsg, TOPIC_REFERENCE, self.on_reference, QOS_STREAM)
         self.sequence: ContactSequence | None = None
@@ -195,16 +197,18 @@ class IkNode(CountingNode):
             self._sequences.popitem(last=False)
 
     def _on_horizon(self, msg: CentroidalTrajectoryMsg) -> None:
-        self._horizon = msg
+        # by plan and stamp, a few ticks deep: an ik behind the references still finds its tick's
+        self._horizons[(msg.plan_id, stamp_ns(msg.header.stamp))] = msg
+        while len(self._horizons) > KEPT_HORIZONS:
+            self._horizons.popitem(last=False)
 
     def _substep_reference(self, msg: CentroidalStateMsg, reference: CentroidalState
                            ) -> Callable[[float], CentroidalState]:
         """The reference ``tau`` [s] after this one: on the horizon of the same tick (same plan,
         first knot at the reference's stamp) when it has arrived, else extrapolated at
         constant rates (at 10 Hz that missed the plan by 20 N on the base rows)."""
-        horizon = self._horizon
-        if horizon is None or horizon.plan_id != msg.plan_id or not horizon.knots \
-                or stamp_ns(horizon.header.stamp) != stamp_ns(msg.header.stamp):
+        horizon = self._horizons.get((msg.plan_id, stamp_ns(msg.header.stamp)))
+        if horizon is None or not horizon.knots:
             return lambda tau: propagated(reference, tau)
         trajectory = trajectory_from_msg(horizon, self.start_s, self.robot.mass)
         return lambda tau: reference if tau == 0.0 else trajectory.state_at(reference.time + tau)
@@ -276,7 +280,8 @@ class IkNode(CountingNode):
         substeps = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
         h = dt / substeps
         a, ok, why = np.zeros(len(v)), True, ""
-        ahead = self._substep_reference(msg, reference)
+        # one step (a rate at or above 1 / max_step) needs no reference ahead
+        ahead = self._substep_reference(msg, reference) if substeps > 1 else (lambda tau: reference)
         try:
             for k in range(substeps):
                 step = self.ik.step(reference.time + k * h, ahead(k * h), self.sequence, h)
